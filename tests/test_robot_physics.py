@@ -1,0 +1,63 @@
+"""The robot at rest, driving, and its servos' limits, on native MuJoCo."""
+from __future__ import annotations
+
+import numpy as np
+
+from models.robot.design import RobotDesign
+from models.scene import compile_scene
+from models.terrain.families import build_terrain
+from sweep.native import constant_control, hold_still, simulate
+
+SETTLE = 0.5  # s: the robot is placed 2 mm above the ground and settles first
+
+
+def test_rest_on_flat_ground(flat_scene):
+    traj = simulate(flat_scene, hold_still(9), 5.0 + SETTLE)
+    settled = traj.t >= SETTLE
+    start = np.argmax(settled)
+    drift = np.linalg.norm(traj.axle_pos[-1] - traj.axle_pos[start], axis=-1).max()
+    assert drift < 0.002
+    assert traj.min_contact_dist[settled].min() > -0.003
+    assert traj.warnings == {}
+
+
+def test_full_command_speed_on_flat_ground(flat_scene):
+    d = flat_scene.design
+    traj = simulate(flat_scene, lambda obs: constant_control(9, speed=d.max_ground_speed), 8.0)
+    steady = traj.t > 4.0
+    x = traj.head_pos[steady, 0]
+    speed = (x[-1] - x[0]) / (traj.t[steady][-1] - traj.t[steady][0])
+    assert abs(speed - 0.25) / 0.25 < 0.15
+    assert np.abs(traj.torque_wheel).max() <= d.wheel_stall_torque + 1e-9
+    assert abs(traj.head_pos[-1, 1]) < 0.05  # it drives straight
+
+
+def test_joint_commanded_past_its_limit_stops_at_it(flat_scene):
+    """Pitch joint 1 lifts the head module towards 130 deg; the joint stops at 113 deg."""
+    d, lay = flat_scene.design, flat_scene.layout
+    psi = np.zeros(8)
+    psi[0] = np.radians(130.0)
+    traj = simulate(flat_scene, lambda obs: constant_control(9, psi=psi), 3.0)
+    reached = traj.qpos[-1, lay.qpos_pitch[0]]
+    assert reached <= d.pitch_limit + np.radians(1.0)
+    assert reached > d.pitch_limit - np.radians(3.0)
+
+
+def _lift_head(design: RobotDesign) -> tuple[float, float]:
+    """Pitch joint 2 lifts the head module (and a half) off the ground by 40 deg."""
+    scene = compile_scene(design, build_terrain("flat"))
+    psi = np.zeros(8)
+    psi[1] = np.radians(40.0)
+    traj = simulate(scene, lambda obs: constant_control(9, psi=psi), 3.0)
+    return float(traj.qpos[-1, scene.layout.qpos_pitch[1]]), float(np.abs(traj.torque_pitch[-1, 1]))
+
+
+def test_joint_holds_a_load_within_stall_and_sags_beyond_it():
+    strong, strong_torque = _lift_head(RobotDesign())
+    assert abs(strong - np.radians(40.0)) < np.radians(6.0)
+    weak_design = RobotDesign(joint_stall_torque=0.8)
+    weak, weak_torque = _lift_head(weak_design)
+    # the load (about 1.5 N m) exceeds the weak servo's stall torque: it sags, saturated
+    assert strong_torque > 1.0
+    assert weak < np.radians(15.0)
+    assert weak_torque > 0.9 * weak_design.joint_stall_torque
