@@ -1,0 +1,82 @@
+"""Scripted operator programs and the composed controller (controller_jax/operators.py)."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from controller_jax import ftl
+from controller_jax import operators as op
+from controller_jax.types import Geometry, Observation
+
+N, DT = 9, 0.02
+GEOM = Geometry(link_length=jnp.float32(0.0905), wheel_radius=jnp.float32(0.05),
+                wheel_offset=jnp.float32(0.075), yaw_limit=jnp.float32(np.deg2rad(65)),
+                pitch_limit=jnp.float32(np.deg2rad(113)), n_modules=N)
+
+
+def obs_at(t, psi=None):
+    t = jnp.asarray(t, jnp.float32)
+    k = t.shape
+    z = lambda m: jnp.zeros(k + (m,))  # noqa: E731
+    return Observation(t=t, phi=z(N), psi=z(N - 1) if psi is None else psi, effort_yaw=z(N),
+                       effort_pitch=z(N - 1), bottom_range=-jnp.ones(k + (N + 1,)),
+                       head_quat=jnp.broadcast_to(jnp.array([1.0, 0, 0, 0]), k + (4,)),
+                       head_pos=z(3))
+
+
+commands = jax.jit(jax.vmap(op.program_command, in_axes=(None, 0, 0)))
+
+
+def test_straight_and_start_time():
+    prog = op.make_program(op.STRAIGHT, v=0.25, t_start=1.0)
+    t = jnp.arange(0, 3, DT)
+    c = commands(prog, t, obs_at(t))
+    np.testing.assert_array_equal(c.v, np.where(np.asarray(t) >= 1.0, 0.25, 0.0))
+    assert not np.any(np.asarray(c.kappa_yaw)) and not np.any(np.asarray(c.relax_pitch))
+
+
+def test_turn_and_l_corridor_turn_by_the_commanded_angle():
+    v, R = 0.25, 0.5
+    t = jnp.arange(0, 20, DT)
+    turn = op.make_program(op.TURN, v=v, turn_curvature=-1 / R, turn_start=0.5, turn_length=1.0)
+    ky = np.asarray(commands(turn, t, obs_at(t)).kappa_yaw)
+    d = v * np.asarray(t)
+    np.testing.assert_array_equal(ky, np.where((d >= 0.5) & (d < 1.5), -1 / R, 0.0))
+    corridor = op.make_program(op.L_CORRIDOR, v=v, turn_curvature=1 / R, turn_start=1.0)
+    ky = np.asarray(commands(corridor, t, obs_at(t)).kappa_yaw)
+    assert ky.min() == 0.0 and np.isclose(ky.max(), 1 / R)  # left turn of radius R
+    assert np.all(ky[d < 1.0] == 0.0) and np.all(ky[d > 1.0 + R * np.pi / 2 + 0.01] == 0.0)
+    np.testing.assert_allclose(np.sum(ky) * v * DT, np.pi / 2, atol=v * DT / R)  # 90 deg
+
+
+def test_box_program_relaxes_pitch_between_17_and_22_s():
+    prog = op.make_program(op.BOX, v=0.1, pitch_curvature=3.0, pitch_start=0.3,
+                           pitch_length=0.2, level_start=1.0, relax_t0=17.0, relax_duration=5.0)
+    t = jnp.arange(0, 25, DT)
+    c = commands(prog, t, obs_at(t))
+    tt, d = np.asarray(t), 0.1 * np.asarray(t)
+    rp = np.asarray(c.relax_pitch)
+    assert rp.shape == (len(tt), N - 1)
+    np.testing.assert_array_equal(rp.all(axis=1), (tt >= 17.0) & (tt < 22.0))
+    assert not np.asarray(c.relax_yaw).any()
+    kp = np.asarray(c.kappa_pitch)
+    assert np.all(kp[(d >= 0.3) & (d < 0.5)] == -3.0)  # head up (kappa_pitch < 0)
+    np.testing.assert_allclose(np.sum(kp), 0.0, atol=1e-3)  # levelled again on top
+
+
+def test_box_through_controller_step_adapts_to_measured_pitch():
+    """Composition step(params, state, obs): relaxed 17..22 s, then targets = measured."""
+    prog = op.make_program(op.BOX, v=0.1, relax_t0=17.0, relax_duration=5.0)
+    fp = ftl.make_params(GEOM, DT)  # adapt_duration 5 s, as in Fig. 8(b)
+    params = op.ControllerParams(fp, prog)
+    t = jnp.arange(0, 23, DT)
+    psi_m = jnp.linspace(-0.6, 0.9, N - 1)
+    o = obs_at(t, jnp.broadcast_to(psi_m, (len(t), N - 1)))
+    step = lambda s, ob: op.controller_step(params, s, ob)  # noqa: E731
+    _, ctl = jax.jit(lambda s, o: jax.lax.scan(step, s, o))(ftl.init_state(fp), o)
+    relaxed = np.asarray(ctl.relax_pitch).all(axis=1)
+    tt = np.asarray(t)
+    np.testing.assert_array_equal(relaxed, (tt >= 17.0 - 1e-4) & (tt < 22.0 - 1e-4))
+    end = int(np.argmax(tt >= 22.0 - 1e-4))
+    np.testing.assert_allclose(ctl.psi[end], psi_m, atol=1e-5)
+    assert np.all(np.asarray(ctl.wheel_speed[end - 1]) == 0.0)
+    np.testing.assert_allclose(ctl.wheel_speed[end + 1], 0.1, rtol=1e-5)  # FTL resumes
