@@ -8,7 +8,7 @@ do inside the servo.
 from __future__ import annotations
 
 import dataclasses
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import mujoco
 import numpy as np
@@ -17,6 +17,9 @@ from controller_jax.types import Control, Observation
 from models.scene import Scene
 from sweep.actuation import ctrl_vector, joint_torque, wheel_torque
 from sweep.sensing import BoxArrays, bottom_range
+
+if TYPE_CHECKING:
+    from sweep.episode import ControllerDef
 
 Controller = Callable[[Observation], Control]
 
@@ -122,3 +125,21 @@ def constant_control(n_modules: int, speed: float = 0.0, phi: np.ndarray | None 
         psi=np.zeros(n - 1) if psi is None else np.asarray(psi, dtype=float),
         relax_yaw=np.zeros(n, dtype=bool), relax_pitch=np.zeros(n - 1, dtype=bool),
         wheel_speed=np.full((n + 1, 2), float(speed)))
+
+
+def jax_controller(controller: "ControllerDef", params: object) -> Controller:
+    """A closed-loop callable from a pure JAX controller: its state lives in the closure."""
+    import jax
+
+    step = jax.jit(controller.step)
+    state: list[object] = []
+
+    def control(obs: Observation) -> Control:
+        obs = jax.tree.map(lambda x: np.asarray(x, np.float32), obs)
+        if not state:
+            state.append(controller.init(params, obs))
+        new_state, out = step(params, state[0], obs)
+        state[0] = new_state
+        return Control(*(np.asarray(x) for x in dataclasses.astuple(out)))
+
+    return control

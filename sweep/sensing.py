@@ -7,18 +7,18 @@ serves NumPy (native MuJoCo) and JAX (MJX) and both backends read identical valu
 """
 from __future__ import annotations
 
-import dataclasses
 from typing import Any
 
 import numpy as np
 
+from controller_jax.pytree import pytree_dataclass
 from models.terrain.base import Terrain
 
 NO_HIT = -1.0
 _FAR = 1.0e6
 
 
-@dataclasses.dataclass(frozen=True)
+@pytree_dataclass
 class BoxArrays:
     center: np.ndarray  # (B, 3)
     half: np.ndarray  # (B, 3)
