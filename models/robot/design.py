@@ -19,6 +19,7 @@ import math
 from models.errors import ParameterError, require, require_positive
 
 RPM = 2.0 * math.pi / 60.0
+BODY_TO_WHEEL = 0.7  # default body height over wheel diameter
 
 
 @dataclasses.dataclass(frozen=True)
@@ -30,7 +31,9 @@ class RobotDesign:
     wheel_radius: float = 0.050  # r
     track_width: float = 0.130  # wheel centre to wheel centre (150 mm overall minus a 20 mm tyre)
     wheel_width: float = 0.020  # tyre width; with track_width gives the 150 mm overall width
-    body_height: float = 0.070  # link cross-section height (collision capsule diameter)
+    # Link cross-section height (collision capsule diameter); None: 0.7 of the wheel
+    # diameter (70 mm for Table I), so that a wheel-radius sweep keeps the ground clearance.
+    body_height: float | None = None
     body_width: float = 0.090  # link cross-section width between the wheels
 
     # Mass: 9.2 kg in all; servos and wheels from the data sheets, the rest is structure,
@@ -134,6 +137,8 @@ class RobotDesign:
 
     # ---- construction --------------------------------------------------------------
     def __post_init__(self) -> None:
+        if self.body_height is None and isinstance(self.wheel_radius, (int, float)):
+            object.__setattr__(self, "body_height", BODY_TO_WHEEL * 2.0 * self.wheel_radius)
         validate(self)
 
     def replace(self, **changes: float) -> "RobotDesign":

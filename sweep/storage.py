@@ -1,0 +1,293 @@
+"""Result storage: Parquet chunks plus an append-only manifest, so a killed sweep resumes.
+
+An output folder holds `chunk-<group-hash>-<index>.parquet` files and `manifest.jsonl`:
+a header line (schema version, study hash and spec, package versions, backend, device,
+seed, chunk size), then one line per finished chunk. A chunk counts as done only once
+its manifest line is on disk; its file is written first (temp file, fsync, os.replace),
+so a kill at any point leaves either a finished chunk or one to redo, never half a one.
+"""
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import hashlib
+import importlib.metadata
+import json
+import os
+import re
+import shutil
+from pathlib import Path
+from typing import Any, Iterable
+
+import pandas as pd
+
+SCHEMA_VERSION = 1
+MANIFEST = "manifest.jsonl"
+_SAFE_ID = re.compile(r"[A-Za-z0-9_.-]+")
+PACKAGES = ("mujoco", "mujoco-mjx", "jax", "jaxlib", "numpy", "pandas", "pyarrow", "scipy")
+
+
+class StorageError(RuntimeError):
+    """An output folder that cannot be used as asked; the message says why and what to do."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Chunk:
+    chunk_id: str  # f"{group_hash}-{index:04d}"
+    group: str
+    episodes: tuple  # tuple[sweep.instances.Episode, ...]
+
+    @property
+    def file_name(self) -> str:
+        return f"chunk-{self.chunk_id}.parquet"
+
+
+def group_hash(group: str) -> str:
+    return hashlib.sha256(group.encode()).hexdigest()[:10]
+
+
+def plan_chunks(episodes: Iterable[Any], chunk_size: int) -> list[Chunk]:
+    """Split episodes by group (in order of first appearance), each group into runs of at
+    most `chunk_size` in the given order. Same episodes and size -> same chunks and ids."""
+    if not isinstance(chunk_size, int) or isinstance(chunk_size, bool) or chunk_size < 1:
+        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    by_group: dict[str, list] = {}
+    for ep in episodes:
+        by_group.setdefault(ep.group, []).append(ep)
+    chunks = []
+    for group, eps in by_group.items():
+        gh = group_hash(group)
+        for index, start in enumerate(range(0, len(eps), chunk_size)):
+            chunks.append(Chunk(f"{gh}-{index:04d}", group, tuple(eps[start:start + chunk_size])))
+    return chunks
+
+
+def package_versions() -> dict[str, str | None]:
+    out = {}
+    for name in PACKAGES:
+        try:
+            out[name] = importlib.metadata.version(name)
+        except importlib.metadata.PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def _fsync_dir(path: Path) -> None:
+    try:  # makes the rename durable; not possible on every platform
+        fd = os.open(path, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def _atomic_write(path: Path, write: Any) -> None:
+    """write(file) into a temp file next to `path`, fsync, then rename over `path`."""
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "wb") as f:
+            write(f)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    _fsync_dir(path.parent)
+
+
+def read_manifest(out_dir: str | os.PathLike) -> tuple[dict, dict[str, dict], int]:
+    """(header, chunk entries by id, byte length of the intact lines). The last line is
+    dropped if it is torn (unparseable, or without its newline: a kill mid-append); a bad
+    line before it is corruption."""
+    path = Path(out_dir) / MANIFEST
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise StorageError(f"{path}: cannot read the manifest ({e.strerror or e})") from None
+    pieces = data.split(b"\n")  # the last piece is what follows the final newline
+    last_text = max((i for i, p in enumerate(pieces) if p.strip()), default=-1)
+    entries, good, offset = [], 0, 0
+    for i, line in enumerate(pieces):
+        end = offset + len(line) + 1
+        if line.strip():
+            try:
+                if i == len(pieces) - 1:
+                    raise ValueError("no newline")
+                entry = json.loads(line)
+                if not isinstance(entry, dict):
+                    raise ValueError("not an object")
+            except ValueError:
+                if i < last_text:
+                    raise StorageError(f"{path}: line {i + 1} is corrupt") from None
+                break  # torn last line
+            entries.append(entry)
+        if i < len(pieces) - 1:
+            good = end
+        offset = end
+    if not entries or entries[0].get("kind") != "header":
+        raise StorageError(f"{path}: no header line; not a sweep output folder "
+                           f"(use --force to overwrite it)")
+    chunks = {e["chunk"]: e for e in entries[1:] if e.get("kind") == "chunk"}
+    return entries[0], chunks, good
+
+
+def _append_line(path: Path, entry: dict) -> None:
+    with open(path, "ab") as f:
+        f.write(json.dumps(entry, sort_keys=True).encode() + b"\n")
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _spec_diff(old: dict, new: dict) -> list[str]:
+    """'[table] key' for every value that differs between two specs."""
+    changed = []
+    for table in sorted(set(old) | set(new)):
+        a, b = old.get(table, {}), new.get(table, {})
+        for key in sorted(set(a) | set(b)):
+            if a.get(key) != b.get(key):
+                changed.append(f"[{table}] {key}")
+    return changed
+
+
+class Store:
+    """An open output folder. `done` holds the ids of chunks already on disk."""
+
+    def __init__(self, out_dir: Path, header: dict, done: dict[str, dict]):
+        self.out_dir, self.header = out_dir, header
+        self.entries = dict(done)
+
+    @property
+    def done(self) -> set[str]:
+        return set(self.entries)
+
+    @property
+    def manifest_path(self) -> Path:
+        return self.out_dir / MANIFEST
+
+    def write_chunk(self, chunk_id: str, frame: pd.DataFrame) -> None:
+        """Write the chunk's rows (file first, then its manifest line, both fsynced)."""
+        if not _SAFE_ID.fullmatch(chunk_id):
+            raise StorageError(f"chunk id {chunk_id!r} is not a plain name")
+        if chunk_id in self.entries:
+            raise StorageError(f"chunk {chunk_id} is already stored in {self.out_dir}")
+        if "episode_id" not in frame.columns:
+            raise StorageError(f"chunk {chunk_id}: results need an 'episode_id' column")
+        name = f"chunk-{chunk_id}.parquet"
+        try:
+            _atomic_write(self.out_dir / name, lambda f: frame.to_parquet(f, index=False))
+            entry = {"kind": "chunk", "chunk": chunk_id, "file": name, "rows": len(frame),
+                     "episodes": int(frame["episode_id"].nunique())}
+            _append_line(self.manifest_path, entry)
+        except OSError as e:
+            raise StorageError(f"{self.out_dir}: cannot write chunk {chunk_id} "
+                               f"({e.strerror or e})") from None
+        self.entries[chunk_id] = entry
+
+    def results(self) -> pd.DataFrame:
+        return load_results(self.out_dir)
+
+
+def _prepare_dir(out: Path) -> None:
+    if out.exists() and not out.is_dir():
+        raise StorageError(f"{out}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise StorageError(f"{out}: cannot create the output folder ({e.strerror or e})") \
+            from None
+    if not os.access(out, os.W_OK | os.X_OK):
+        raise StorageError(f"{out}: the output folder is read-only")
+
+
+def _wipe(out: Path) -> None:
+    """Remove what a sweep wrote (manifest, chunks, temp files), nothing else."""
+    for p in out.iterdir():
+        ours = p.name == MANIFEST or p.name.startswith(("chunk-", ".chunk-", f".{MANIFEST}"))
+        if ours and p.is_file():
+            p.unlink()
+        elif ours and p.is_dir():
+            shutil.rmtree(p)
+
+
+def open_store(out_dir: str | os.PathLike, study: Any, backend: str, device: str,
+               chunk_size: int, resume: bool = False, force: bool = False) -> Store:
+    """Open `out_dir` for `study` (a validated sweep.study.Study). A folder that already
+    holds a manifest is refused unless `resume` (same study, chunk size and backend: the
+    finished chunks are kept) or `force` (the old results are deleted)."""
+    if not isinstance(chunk_size, int) or isinstance(chunk_size, bool) or chunk_size < 1:
+        raise StorageError(f"chunk size must be a positive integer, got {chunk_size!r}")
+    out = Path(out_dir)
+    _prepare_dir(out)
+    header = {
+        "kind": "header", "schema": SCHEMA_VERSION, "study_hash": study.study_hash,
+        "study_name": study.name, "seed": study.seed, "chunk_size": chunk_size,
+        "backend": backend, "device": device, "versions": package_versions(),
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+        "spec": study.spec_dict,
+    }
+    try:
+        if (out / MANIFEST).exists() and not force:
+            if not resume:
+                old, _, _ = read_manifest(out)
+                same = "the same study" if old.get("study_hash") == study.study_hash else \
+                    f"study {old.get('study_name')!r}"
+                raise StorageError(f"{out}: already holds results of {same}; resume it "
+                                   f"(--resume), overwrite them (--force) or choose another folder")
+            return _resume(out, header)
+        _wipe(out)
+        _atomic_write(out / MANIFEST,
+                      lambda f: f.write(json.dumps(header, sort_keys=True).encode() + b"\n"))
+    except OSError as e:
+        raise StorageError(f"{out}: cannot write the output folder ({e.strerror or e})") \
+            from None
+    return Store(out, header, {})
+
+
+def _resume(out: Path, new: dict) -> Store:
+    old, chunks, good = read_manifest(out)
+    problems = []
+    if old.get("schema") != SCHEMA_VERSION:
+        problems.append(f"storage schema {old.get('schema')} -> {SCHEMA_VERSION}")
+    if old.get("study_hash") != new["study_hash"]:
+        diff = _spec_diff(old.get("spec", {}), new["spec"]) or ["the study"]
+        problems.append("the study changed: " + ", ".join(diff))
+    for key in ("chunk_size", "backend"):
+        if old.get(key) != new[key]:
+            problems.append(f"{key} {old.get(key)!r} -> {new[key]!r}")
+    if problems:
+        raise StorageError(f"{out}: cannot resume: {'; '.join(problems)}; run with the "
+                           f"original settings, or --force to start over")
+    for cid, entry in chunks.items():
+        if not (out / entry["file"]).is_file():
+            raise StorageError(f"{out}: chunk file {entry['file']} listed in the manifest is "
+                               f"missing; --force to start over")
+    # Cut a torn last line so the next append starts on a line of its own, and note who
+    # resumed (versions and device may differ from the header's).
+    with open(out / MANIFEST, "r+b") as f:
+        f.truncate(good)
+        f.flush()
+        os.fsync(f.fileno())
+    _append_line(out / MANIFEST, {"kind": "resume", "created": new["created"],
+                                  "device": new["device"], "versions": new["versions"]})
+    return Store(out, old, chunks)
+
+
+def load_results(out_dir: str | os.PathLike) -> pd.DataFrame:
+    """All rows of the chunks the manifest lists (stray and temp files are ignored)."""
+    out = Path(out_dir)
+    _, chunks, _ = read_manifest(out)
+    frames = []
+    for entry in chunks.values():
+        path = out / entry["file"]
+        if not path.is_file():
+            raise StorageError(f"{out}: chunk file {entry['file']} listed in the manifest is "
+                               f"missing")
+        frames.append(pd.read_parquet(path))
+    if not frames:
+        return pd.DataFrame()
+    return pd.concat(frames, ignore_index=True)
