@@ -1,48 +1,123 @@
-"""The `sweep` command line."""
+"""The `sweep` command line: validate and run studies.
+
+    sweep run [STUDY] [--out DIR] [--backend mjx|mujoco] [--resume | --force] [--limit N]
+              [--seed S] [--chunk-size N]
+    sweep validate STUDY
+
+With no STUDY, `run` runs the embedded default study (studies/smoke.toml).
+Exit status: 0 done, 2 bad input (study file, output folder), 1 anything else.
+"""
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import os
 import sys
-import time
 
-import numpy as np
+EXIT_BAD_INPUT = 2
 
 
-def _demo(args: argparse.Namespace) -> int:
-    """Native MuJoCo: the Table I robot, head pitched up, drives onto a low step."""
-    from models.robot.design import RobotDesign
-    from models.scene import compile_scene
-    from models.terrain.base import success
-    from models.terrain.families import build_terrain
-    from sweep.native import constant_control, simulate
+def _load(path: str | None, seed: int | None):
+    from sweep.study import load_default_study, load_study
 
-    design = RobotDesign()
-    terrain = build_terrain("step", height=args.height, top_length=2.5)
-    scene = compile_scene(design, terrain)
-    start = time.perf_counter()
-    psi = np.zeros(design.n_pitch)
-    psi[0] = np.radians(30.0)  # lift the passive dummy wheels over the riser
-    traj = simulate(scene, lambda obs: constant_control(design.n_modules, speed=0.25, psi=psi),
-                    args.duration)
-    wall = time.perf_counter() - start
-    passed = bool(success(terrain, traj.axle_pos[-1]))
-    travelled = traj.axle_pos[-1, -1, 0] - traj.axle_pos[0, -1, 0]
-    print(f"step {args.height:.3f} m with riser, {args.duration:.0f} s simulated in {wall:.1f} s: "
-          f"{'success' if passed else 'not on top'}; tail travelled {travelled:.2f} m; "
-          f"peak wheel torque {np.abs(traj.torque_wheel).max():.2f} N m "
-          f"(stall {design.wheel_stall_torque} N m); MuJoCo warnings: {traj.warnings or 'none'}")
+    study = load_default_study() if path is None else load_study(path)
+    if seed is not None:
+        from sweep.study import loads_study
+        import tomllib
+
+        raw = tomllib.loads(_study_text(path))
+        raw.setdefault("study", {})["seed"] = seed
+        study = loads_study(_dump_toml(raw), file=study.file)
+    return study
+
+
+def _study_text(path: str | None) -> str:
+    if path is None:
+        import importlib.resources
+
+        return importlib.resources.files("sweep").joinpath("default_study.toml").read_text()
+    with open(path, encoding="utf-8") as f:
+        return f.read()
+
+
+def _dump_toml(raw: dict) -> str:
+    """A minimal TOML writer for a parsed study (tables of scalars, lists, inline tables)."""
+    def value(v):
+        if isinstance(v, bool):
+            return "true" if v else "false"
+        if isinstance(v, str):
+            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+        if isinstance(v, dict):
+            return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
+        if isinstance(v, (list, tuple)):
+            return "[" + ", ".join(value(x) for x in v) + "]"
+        return repr(v)
+    lines = []
+    for table, body in raw.items():
+        lines.append(f"[{table}]")
+        lines += [f"{k} = {value(v)}" for k, v in body.items()]
+    return "\n".join(lines) + "\n"
+
+
+def _validate(args: argparse.Namespace) -> int:
+    study = _load(args.study, None)
+    n = len(study.instances)
+    print(f"{study.file}: ok: study {study.name!r}, {n} instances x {study.trials} trials "
+          f"= {n * study.trials} episodes, controller {study.controller_kind}, "
+          f"terrain {study.terrain_family}")
+    return 0
+
+
+def _run(args: argparse.Namespace) -> int:
+    study = _load(args.study, args.seed)  # validation first: a bad study touches nothing
+    if args.backend == "mujoco":
+        os.environ.setdefault("JAX_PLATFORMS", "cpu")
+    from tqdm import tqdm
+
+    from sweep.runner import run_study
+
+    out = args.out or os.path.join("results", "runs", study.name)
+    total = len(study.instances) * study.trials
+    if args.limit is not None:
+        total = min(total, args.limit)
+    with tqdm(total=total, unit="ep", desc=study.name, file=sys.stderr,
+              disable=not sys.stderr.isatty() and not args.progress) as bar:
+        result = run_study(study, out, backend=args.backend, resume=args.resume, force=args.force,
+                           limit=args.limit, chunk_size=args.chunk_size, progress=bar.update)
+    outcomes = ", ".join(f"{k} {v}" for k, v in sorted(result["outcomes"].items()))
+    print(f"{result['episodes']} episodes ({result['ran']} run now) in {result['wall_s']:.1f} s "
+          f"on {result['device']}: {outcomes}; results in {result['out']}")
     return 0
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="sweep", description=__doc__)
+    parser = argparse.ArgumentParser(prog="sweep", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
-    demo = sub.add_parser("demo", help=_demo.__doc__)
-    demo.add_argument("--height", type=float, default=0.08)
-    demo.add_argument("--duration", type=float, default=11.0)
-    demo.set_defaults(func=_demo)
+    run = sub.add_parser("run", help="run (or resume) a study")
+    run.add_argument("study", nargs="?", help="study TOML file (default: the embedded smoke study)")
+    run.add_argument("--out", help="output folder (default: results/runs/<study name>)")
+    run.add_argument("--backend", choices=("mjx", "mujoco"), default="mjx")
+    mode = run.add_mutually_exclusive_group()
+    mode.add_argument("--resume", action="store_true", help="skip chunks already stored")
+    mode.add_argument("--force", action="store_true", help="delete earlier results first")
+    run.add_argument("--limit", type=int, help="run only the first N episodes")
+    run.add_argument("--seed", type=int, help="override the study seed")
+    run.add_argument("--chunk-size", type=int, help="episodes per chunk (default: by device)")
+    run.add_argument("--progress", action="store_true", help="progress bar even when not a tty")
+    run.set_defaults(func=_run)
+    val = sub.add_parser("validate", help="check a study without simulating")
+    val.add_argument("study")
+    val.set_defaults(func=_validate)
     args = parser.parse_args(argv)
-    return int(args.func(args))
+    from sweep.storage import StorageError
+    from sweep.study import StudyError
+
+    try:
+        return int(args.func(args))
+    except (StudyError, StorageError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
 
 
 if __name__ == "__main__":

@@ -1,12 +1,28 @@
-"""The controllers a study can name, as ControllerDefs, and their parameters from a design."""
+"""The controllers a study can name: ControllerDefs, and their parameters from an instance.
+
+The scripted FTL operators get what a human operator would know by looking at the
+terrain (the obstacle's height, the corridor's corner); nothing is tuned per instance.
+"""
 from __future__ import annotations
+
+import math
+from typing import Any
 
 import jax.numpy as jnp
 
 from controller_jax import ftl, operators
 from controller_jax.types import Geometry, Observation
 from models.robot.design import RobotDesign
+from models.terrain.base import Terrain
 from sweep.episode import ControllerDef
+
+HEAD_CLEARANCE = 0.05  # the operator lifts the head axle this far above an obstacle's top [m]
+CORNER_RADIUS = 0.2  # default centreline radius of the L-corridor turn [m]
+_OPERATORS = {"straight": operators.STRAIGHT, "turn": operators.TURN,
+              "l_corridor": operators.L_CORRIDOR, "box_climb": operators.BOX}
+_FTL_KEYS = ("adapt_duration", "adapt_speed_scale", "effort_threshold", "effort_hold",
+             "stuck_window", "stuck_min_progress", "wave_amplitude", "wave_length",
+             "wave_speed", "roll_rate")
 
 
 def geometry(design: RobotDesign) -> Geometry:
@@ -21,3 +37,61 @@ def _ftl_init(params: operators.ControllerParams, obs: Observation) -> ftl.FTLSt
 
 
 FTL = ControllerDef("ftl", _ftl_init, operators.controller_step)
+
+
+def obstacle_height(terrain: Terrain) -> float:
+    p = terrain.params
+    if terrain.family in ("box", "step"):
+        return float(p["height"])
+    if terrain.family == "stairs":
+        return float(max(p["rises"]))
+    if terrain.family == "pipe":
+        return float(p["floor_to_inner_wall"])
+    return 0.0
+
+
+def climb_program(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any], v: float) -> dict:
+    """Head pitch-up arc, a straight climb at that angle, and a levelling arc that ends
+    with the head axle HEAD_CLEARANCE above the obstacle (the operator sees its height)."""
+    radius = cfg.get("pitch_radius", 0.2)
+    arc = cfg.get("pitch_length", radius * math.radians(60.0))
+    angle = arc / radius
+    start = cfg.get("pitch_start", 0.0)
+    rise = obstacle_height(terrain) + HEAD_CLEARANCE
+    straight = max(rise - 2.0 * radius * (1.0 - math.cos(angle)), 0.0) / math.sin(angle)
+    return dict(pitch_curvature=1.0 / radius, pitch_start=start, pitch_length=arc,
+                level_start=cfg.get("level_start", start + arc + straight),
+                relax_t0=cfg.get("relax_t0", math.inf), relax_duration=cfg.get("relax_duration", 5.0))
+
+
+def ftl_params(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any],
+               control_dt: float) -> operators.ControllerParams:
+    v = cfg.get("speed", 0.25)
+    kind = _OPERATORS[cfg.get("operator", "straight")]
+    prog: dict[str, Any] = dict(Psi=cfg.get("roll", 0.0), t_start=cfg.get("t_start", 0.0))
+    if kind == operators.TURN:
+        sign = -1.0 if cfg.get("turn_direction", "left") == "right" else 1.0
+        prog.update(turn_curvature=sign / cfg.get("turn_radius", 1.0),
+                    turn_start=cfg.get("turn_start", 0.0),
+                    turn_length=cfg.get("turn_length", math.pi / 2 * cfg.get("turn_radius", 1.0)))
+    elif kind == operators.L_CORRIDOR:
+        radius = cfg.get("turn_radius", CORNER_RADIUS)
+        default_start = -radius - terrain.start_xy[0] if terrain.family == "l_corridor" else 0.0
+        prog.update(turn_curvature=1.0 / radius, turn_start=cfg.get("turn_start", default_start))
+    elif kind == operators.BOX:
+        prog.update(climb_program(design, terrain, cfg, v))
+    overrides = {k: cfg[k] for k in _FTL_KEYS if k in cfg}
+    if "adaptation" in cfg:
+        overrides["auto_adapt"] = bool(cfg["adaptation"])
+    if "recovery" in cfg:
+        overrides["auto_wave"] = bool(cfg["recovery"])
+    return operators.ControllerParams(
+        ftl.make_params(geometry(design), control_dt, **overrides),
+        operators.make_program(kind, v=v, **prog))
+
+
+def controller_for(kind: str, design: RobotDesign, terrain: Terrain, cfg: dict[str, Any],
+                   control_dt: float) -> tuple[ControllerDef, Any]:
+    if kind == "ftl":
+        return FTL, ftl_params(design, terrain, cfg, control_dt)
+    raise NotImplementedError(f"controller kind {kind!r} is not available yet")
