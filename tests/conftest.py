@@ -18,3 +18,14 @@ def scene_for(family: str = "flat", **params) -> Scene:
 @pytest.fixture(scope="session")
 def flat_scene() -> Scene:
     return scene_for("flat")
+
+
+def pytest_configure(config):
+    """JAX's persistent compilation cache: MJX programs compile in minutes on a CPU."""
+    import os
+
+    import jax
+
+    cache = os.path.join(os.path.expanduser("~"), ".cache", "snakesweep", "jax")
+    jax.config.update("jax_compilation_cache_dir", cache)
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 2.0)

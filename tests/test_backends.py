@@ -1,0 +1,104 @@
+"""MJX and native MuJoCo agree: batched models equal fresh compiles, and outcomes match.
+
+MJX on CPU compiles slowly (about 1.5 min for a 3-module robot), so this file runs one
+small group of 32 instances through both backends and shares it between its tests.
+"""
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from models.robot.design import RobotDesign
+from models.scene import build_spec
+from models.terrain.families import build_terrain
+from sweep.model_stack import stack_models, unstack
+from sweep.runner import build_chunk
+from sweep.storage import plan_chunks
+from sweep.study import episodes, loads_study
+
+CROSS = """
+[study]
+name = "cross_check"
+seed = 11
+sampling = "grid"
+trials = 1
+
+[design]
+n_modules = 3
+total_mass = 3.0
+link_length = [0.08, 0.1]
+
+[terrain]
+family = "step"
+riser = true
+height = { min = 0.02, max = 0.32, step = 0.02 }
+
+[controller]
+kind = "ftl"
+operator = "box_climb"
+speed = 0.25
+
+[episode]
+duration = 6.0
+control_dt = 0.02
+"""
+
+
+def test_stacked_model_equals_a_fresh_compile_of_each_instance():
+    designs = [RobotDesign(link_length=0.08 + 0.005 * i, wheel_radius=0.04 + 0.004 * i,
+                           total_mass=8.0 + 0.3 * i) for i in range(4)]
+    models = [build_spec(d, build_terrain("step", height=0.1 + 0.1 * i)).compile()
+              for i, d in enumerate(designs)]
+    batched, axes = stack_models(models)
+    stacked = [jax.tree_util.keystr(p) for p, a in jax.tree_util.tree_flatten_with_path(axes)[0]]
+    for derived in (".geom_rbound", ".geom_aabb", ".body_invweight0", ".actuator_acc0", ".dof_M0"):
+        assert derived in stacked  # compile-time derived fields differ and are per instance
+    for i, m in enumerate(models):
+        fresh = jax.tree_util.tree_leaves(mjx.put_model(m))
+        mine = jax.tree_util.tree_leaves(unstack(batched, axes, i))
+        assert len(fresh) == len(mine)
+        for a, b in zip(fresh, mine):
+            np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_models_of_different_topology_are_refused():
+    a = build_spec(RobotDesign(), build_terrain("step")).compile()
+    b = build_spec(RobotDesign(n_modules=5), build_terrain("step")).compile()
+    with pytest.raises(ValueError, match="cannot share one compiled program"):
+        stack_models([a, b])
+
+
+@pytest.fixture(scope="module")
+def both_backends():
+    from sweep.mjx_rollout import batch_rollout
+    from sweep.native_batch import run_group
+
+    study = loads_study(CROSS, file="cross_check.toml")
+    eps = episodes(study)
+    assert len(eps) == 32
+    (chunk,) = plan_chunks(eps, 32)
+    group = build_chunk(study, chunk)
+    native = run_group(group)
+    model, axes = stack_models([s.model for s in group.scenes])
+    on_mjx = jax.tree.map(np.asarray, batch_rollout(group.program, group.substeps, axes)(
+        model, group.params))
+    return chunk, native, on_mjx
+
+
+def test_backends_agree_on_outcome(both_backends):
+    chunk, native, on_mjx = both_backends
+    agree = native.outcome == on_mjx.outcome
+    for k in np.flatnonzero(~agree):
+        ep = chunk.episodes[k]
+        print(f"disagree: l={ep.instance.design['link_length']} h={ep.instance.terrain['height']}"
+              f" native={native.outcome[k]} mjx={on_mjx.outcome[k]}")
+    assert agree.sum() >= 30
+    assert len(set(native.outcome.tolist())) > 1  # the set has both climbs and failures
+
+
+def test_backends_agree_on_progress(both_backends):
+    _, native, on_mjx = both_backends
+    close = np.abs(native.progress - on_mjx.progress) < 0.1
+    assert close.sum() >= 28

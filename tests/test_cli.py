@@ -1,0 +1,80 @@
+"""The command line: bad input exits 2 before touching anything; a run stores its rows."""
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sweep.cli import main
+from sweep.storage import load_results
+
+SMALL = """
+[study]
+name = "cli_small"
+seed = 3
+sampling = "grid"
+trials = 1
+
+[design]
+n_modules = 3
+total_mass = 3.0
+
+[terrain]
+family = "flat"
+distance = [0.3, 1.5]
+
+[controller]
+kind = "ftl"
+operator = "straight"
+speed = 0.2
+
+[episode]
+duration = 6.0
+control_dt = 0.02
+"""
+
+
+def _write(tmp_path: Path, text: str, name: str = "study.toml") -> Path:
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
+def test_validate_accepts_the_smoke_study(capsys):
+    assert main(["validate", "studies/smoke.toml"]) == 0
+    assert "24 instances" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", ["validate", "run"])
+def test_bad_study_exits_2_naming_the_key_and_creates_nothing(tmp_path, capsys, command):
+    bad = _write(tmp_path, SMALL.replace("total_mass = 3.0", "total_mass = 3.0\nwheel_radius = -0.05"))
+    out = tmp_path / "out"
+    argv = [command, str(bad)] + (["--out", str(out), "--backend", "mujoco"] if command == "run" else [])
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "[design] wheel_radius" in err and str(bad) in err
+    assert not out.exists()
+
+
+def test_run_stores_one_row_per_episode_and_refuses_to_overwrite(tmp_path, capsys):
+    study = _write(tmp_path, SMALL)
+    out = tmp_path / "out"
+    assert main(["run", str(study), "--out", str(out), "--backend", "mujoco"]) == 0
+    df = load_results(out)
+    assert sorted(df["terrain.distance"]) == [0.3, 1.5]
+    assert df["episode_id"].is_unique
+    # 6 s at 0.2 m/s: the tail (0.54 m behind the head) passes 0.3 m, not 1.5 m: the shorter goal is reached, the longer one not
+    assert set(df.loc[df["terrain.distance"] == 0.3, "outcome"]) == {"success"}
+    assert set(df.loc[df["terrain.distance"] == 1.5, "outcome"]) == {"timeout"}
+    assert main(["run", str(study), "--out", str(out), "--backend", "mujoco"]) == 2
+    assert "--resume" in capsys.readouterr().err
+    assert main(["run", str(study), "--out", str(out), "--backend", "mujoco", "--resume"]) == 0
+    assert len(load_results(out)) == 2
+
+
+def test_console_script_entry_point_runs():
+    result = subprocess.run([sys.executable, "-m", "sweep.cli", "--help"], capture_output=True,
+                            text=True, check=True)
+    assert "validate" in result.stdout and "run" in result.stdout
