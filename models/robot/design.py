@@ -19,7 +19,7 @@ import math
 from models.errors import ParameterError, require, require_positive
 
 RPM = 2.0 * math.pi / 60.0
-BODY_TO_WHEEL = 0.7  # default body height over wheel diameter
+BODY_TO_WHEEL = 0.4  # default body height over wheel diameter
 
 
 @dataclasses.dataclass(frozen=True)
@@ -31,8 +31,11 @@ class RobotDesign:
     wheel_radius: float = 0.050  # r
     track_width: float = 0.130  # wheel centre to wheel centre (150 mm overall minus a 20 mm tyre)
     wheel_width: float = 0.020  # tyre width; with track_width gives the 150 mm overall width
-    # Link cross-section height (collision capsule diameter); None: 0.7 of the wheel
-    # diameter (70 mm for Table I), so that a wheel-radius sweep keeps the ground clearance.
+    # Link cross-section height (collision capsule diameter), centred on the axle line.
+    # None: 0.4 of the wheel diameter, 40 mm for Table I: the joint servo (MX-106R,
+    # 40.2 x 46 mm) is the link's cross-section; Table I's 120 mm overall height includes the
+    # cameras and electronics on the head and tail. Scaling with r keeps a wheel-radius
+    # sweep's ground clearance.
     body_height: float | None = None
     body_width: float = 0.090  # link cross-section width between the wheels
 
