@@ -18,6 +18,7 @@ from sweep.episode import ControllerDef
 
 HEAD_CLEARANCE = 0.05  # the operator lifts the head axle this far above an obstacle's top [m]
 CORNER_RADIUS = 0.2  # default centreline radius of the L-corridor turn [m]
+RISER_PRESS = -0.01  # the climb path runs this far inside the riser plane (< 0: 1 cm in front of it) [m]
 _OPERATORS = {"straight": operators.STRAIGHT, "turn": operators.TURN,
               "l_corridor": operators.L_CORRIDOR, "box_climb": operators.BOX}
 _FTL_KEYS = ("adapt_duration", "adapt_speed_scale", "effort_threshold", "effort_hold",
@@ -51,17 +52,26 @@ def obstacle_height(terrain: Terrain) -> float:
 
 
 def climb_program(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any], v: float) -> dict:
-    """Head pitch-up arc, a straight climb at that angle, and a levelling arc that ends
-    with the head axle HEAD_CLEARANCE above the obstacle (the operator sees its height)."""
-    radius = cfg.get("pitch_radius", 0.2)
-    arc = cfg.get("pitch_length", radius * math.radians(60.0))
+    """Pitch up by `climb_angle` (default 90 deg: up the riser, wheels against it), climb
+    straight, then level off so the head axle ends HEAD_CLEARANCE above the obstacle (the
+    operator sees its height). By default the pitch-up arc ends with the head's wheels
+    just touching the riser."""
+    radius = cfg.get("pitch_radius", 0.15)
+    angle = cfg.get("climb_angle", math.pi / 2)
+    arc = cfg.get("pitch_length", radius * angle)
     angle = arc / radius
-    start = cfg.get("pitch_start", 0.0)
+    gap = float(terrain.params.get("start_gap", 0.0))
+    press = cfg.get("riser_press", RISER_PRESS)
+    reach = radius * math.sin(angle) + (design.wheel_radius - press) / math.sin(angle)
+    start = cfg.get("pitch_start", max(gap - reach, 0.0))
     rise = obstacle_height(terrain) + HEAD_CLEARANCE
     straight = max(rise - 2.0 * radius * (1.0 - math.cos(angle)), 0.0) / math.sin(angle)
+    # Without a relax time given, the operator relaxes the pitch joints once (eq. 5) when
+    # the tail reaches the end of the pitch-up arc, i.e. leaves the ground.
+    tail_lifts = cfg.get("t_start", 0.0) + (start + arc + design.n_modules * design.module_length) / v
     return dict(pitch_curvature=1.0 / radius, pitch_start=start, pitch_length=arc,
                 level_start=cfg.get("level_start", start + arc + straight),
-                relax_t0=cfg.get("relax_t0", math.inf), relax_duration=cfg.get("relax_duration", 5.0))
+                relax_t0=cfg.get("relax_t0", tail_lifts), relax_duration=cfg.get("relax_duration", 5.0))
 
 
 def ftl_params(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any],

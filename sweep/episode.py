@@ -87,7 +87,8 @@ def tick(program: Program, p: EpisodeParams, carry: EpisodeCarry, r: Readout,
     joint_dof = np.concatenate([lay.dof_yaw, lay.dof_pitch])
     tp = TickPhysics(
         t=r.time, dt=jnp.asarray(program.control_dt, jnp.float32), axle_pos=pos,
-        qpos=r.qpos, qvel=r.qvel, phi=obs.phi, psi=obs.psi,
+        qpos=r.qpos, qvel=r.qvel, body_qvel=r.qvel[np.concatenate([np.arange(6), joint_dof])],
+        phi=obs.phi, psi=obs.psi,
         joint_torque=jnp.concatenate([yaw_tau, pitch_tau]), joint_speed=r.qvel[joint_dof],
         wheel_torque=wheel_efforts(lay, p.inst, r), wheel_speed=r.qvel[lay.dof_wheel],
         wheel_axle=jnp.asarray(lay.wheel_axle), wheel_radius=p.wheel_radius,

@@ -17,7 +17,9 @@ from controller_jax.pytree import pytree_dataclass
 from models.terrain.base import Terrain
 
 MAX_PATH_POINTS = 4
-MAX_SPEED = 50.0  # |qvel| above this [m/s or rad/s] means the simulation has blown up
+# A body speed above this [m/s, rad/s] means the simulation has blown up. Wheels are left
+# out: a passive wheel's tiny inertia lets an edge spin it fast with no harm done.
+MAX_SPEED = 50.0
 
 
 class Outcome(enum.IntEnum):
@@ -111,6 +113,7 @@ class TickPhysics:
     axle_pos: jax.Array  # (n+1, 3)
     qpos: jax.Array
     qvel: jax.Array
+    body_qvel: jax.Array  # qvel of the root and the yaw and pitch joints (no wheels)
     phi: jax.Array
     psi: jax.Array
     joint_torque: jax.Array  # (2n-1,) yaw then pitch
@@ -128,7 +131,7 @@ def update_metrics(m: Metrics, terrain: TerrainData, lim: Limits, tp: TickPhysic
     """Advance the metrics by one tick; an episode that has ended keeps its metrics."""
     running = m.outcome == Outcome.RUNNING
     finite = jnp.all(jnp.isfinite(tp.qpos)) & jnp.all(jnp.isfinite(tp.qvel))
-    diverged = ~finite | (jnp.max(jnp.abs(jnp.where(finite, tp.qvel, 0.0))) > MAX_SPEED)
+    diverged = ~finite | (jnp.max(jnp.abs(jnp.where(finite, tp.body_qvel, 0.0))) > MAX_SPEED)
     fell = jnp.any(tp.axle_pos[:, 2] < terrain.fall_z)
     inside = (tp.axle_pos >= terrain.goal_lo) & (tp.axle_pos <= terrain.goal_hi)
     success = jnp.all(inside)
