@@ -104,4 +104,8 @@ def controller_for(kind: str, design: RobotDesign, terrain: Terrain, cfg: dict[s
                    control_dt: float) -> tuple[ControllerDef, Any]:
     if kind == "ftl":
         return FTL, ftl_params(design, terrain, cfg, control_dt)
-    raise NotImplementedError(f"controller kind {kind!r} is not available yet")
+    if kind == "shift":
+        from sweep.shift_params import SHIFT, shift_params
+
+        return SHIFT, shift_params(design, terrain, cfg, control_dt)
+    raise ValueError(f"unknown controller kind {kind!r}")

@@ -1,0 +1,212 @@
+"""Semiautonomous stair climbing (paper sec. III, Fig. 4): params, state, one pure step.
+
+``shift_step(params, state, obs) -> (state, Control)`` jits and vmaps; every branch is a
+``jnp.where``. Each connecting part is a slot (shift_machine.py) that walks through
+FORMING (head slot only) -> WAITING -> SHIFTING -> WAITING at i+1 -> ... -> IDLE past the
+tail. The wheels drive at the operator's speed, at Delta_L / t_psi (eq. 12) while any
+slot shifts, and stop while the descending head folds down. Yaw joints stay at zero.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from controller_jax import shift_machine as sm
+from controller_jax import shift_operator as so
+from controller_jax.pytree import pytree_dataclass
+from controller_jax.shift_descent import descent_forward
+from controller_jax.types import Control, Geometry, Observation
+
+MAX_STAGES = 16  # given riser heights are padded to this (fixed shape, no retracing)
+
+
+@pytree_dataclass
+class ShiftParams:
+    """Controller constants; every array leaf may be batched over instances."""
+
+    geometry: Geometry
+    dt: jax.Array  # control tick [s]
+    v: jax.Array  # propulsion speed (operator) [m/s]
+    t_start: jax.Array  # the operator starts [s]
+    t_psi: jax.Array  # duration of one shift (eq. 10) [s]
+    delta_L: jax.Array  # forward travel per up shift (eq. 12) [m]
+    trigger_offset: jax.Array  # descent: wheel c this far past the nose (III-E) [m]
+    down: jax.Array  # bool: climbing down
+    sensed: jax.Array  # bool: operator mode 'sensed' (else 'given')
+    heights: jax.Array  # (MAX_STAGES,) given riser heights in the order met [m]
+    n_stages: jax.Array  # int: how many of them
+    h_probe: jax.Array  # sensed, up: head raised this high before a riser is seen [m]
+    head_clearance: jax.Array  # the head is set this much above the estimated tread [m]
+    sensor_depth: jax.Array  # e: sensor origin below the axle [m] (rest reading r - e)
+    body_below: jax.Array  # bottom face under the axle line [m] (descent Delta_L)
+    ground_margin: jax.Array  # |vertical reading - r| below this: on a tread [m]
+    debounce: jax.Array  # int: consecutive ticks a wheel condition must hold
+    est_tol: jax.Array  # sensed: fast/slow average agreement that counts as settled [m]
+    est_ticks: jax.Array  # int: ... for this many ticks
+    est_rate: jax.Array  # sensed: head height change rate when re-estimated [m/s]
+    no_stage_distance: jax.Array  # sensed: no riser for this travel -> no next stage [m]
+    stuck_time: jax.Array  # no slot event for this long -> STUCK [s]
+    sat_time: jax.Array  # a pitch servo saturated this long with no event -> TORQUE [s]
+    stall_torque: jax.Array  # pitch servo stall torque [N m]
+    roll_limit: jax.Array  # |sin roll| of the head above this -> FELL
+    t_max: jax.Array  # TIMEOUT after this [s]
+
+
+@pytree_dataclass
+class ShiftState:
+    slot_i: jax.Array  # (K,) int: front module i of each connecting part
+    slot_phase: jax.Array  # (K,) int: IDLE, FORMING, WAITING, SHIFTING, UNFORMING
+    slot_t0: jax.Array  # (K,) start of the current phase [s]
+    slot_h: jax.Array  # (K,) riser height h_j spanned [m]
+    slot_dl: jax.Array  # (K,) Delta_L of the current shift [m]
+    on_count: jax.Array  # (n+1,) int: ticks each axle has been on a tread
+    off_count: jax.Array  # (n+1,) int: ticks each axle has been off
+    stage: jax.Array  # int: head slots formed for a riser so far
+    op: so.OperatorState
+    s: jax.Array  # commanded travel [m]
+    t_event: jax.Array  # last slot phase change [s]
+    sat_t: jax.Array  # time a pitch servo has been saturated [s]
+    reason: jax.Array  # int: RUNNING or why the climb ended (shift_machine codes)
+    n_shifts: jax.Array  # int: shifts completed
+    v: jax.Array  # commanded forward speed [m/s]
+
+
+def n_slots(n_modules: int) -> int:
+    return n_modules // 2 + 1
+
+
+def init_state(params: ShiftParams, obs: Observation) -> ShiftState:
+    n = params.geometry.n_modules
+    K = n_slots(n)
+    f = jnp.zeros((), jnp.result_type(float))
+    zi = jnp.zeros(K, jnp.int32)
+    return ShiftState(zi, zi, jnp.zeros(K, f.dtype), jnp.zeros(K, f.dtype),
+                      jnp.zeros(K, f.dtype), jnp.zeros(n + 1, jnp.int32),
+                      jnp.zeros(n + 1, jnp.int32), jnp.int32(0), so.init_operator(f.dtype),
+                      f, jnp.asarray(obs.t, f.dtype), f, jnp.int32(sm.RUNNING), jnp.int32(0), f)
+
+
+def _wheels(p: ShiftParams, st: ShiftState, obs: Observation, theta):
+    g = p.geometry
+    tilt = sm.sensor_tilt(theta)
+    on = sm.on_tread(obs.bottom_range, tilt, p.sensor_depth, g.wheel_radius, p.ground_margin)
+    on_count, off_count = sm.debounce(st.on_count, on), sm.debounce(st.off_count, ~on)
+    return on_count, off_count, on_count >= p.debounce, off_count >= p.debounce
+
+
+def _head_slot(p, st, obs, op, off_db, t, running):
+    """Operator: form a new head slot (i = 1) when modules 1, 2 are free and a stage is next."""
+    active = st.slot_phase != sm.IDLE
+    free = ~jnp.any(active & (st.slot_i <= 2))
+    L = p.geometry.module_length
+    drop = -op.g_fast
+    given_next = st.stage < p.n_stages
+    h_given = p.heights[jnp.clip(st.stage, 0, MAX_STAGES - 1)]
+    up_go = jnp.where(p.sensed, ~op.no_stage, given_next)
+    down_go = off_db[2] & jnp.where(p.sensed, so.riser_in_range(drop, L), given_next)
+    go = running & free & (t >= p.t_start) & jnp.where(p.down, down_go, up_go)
+    h_up = jnp.where(p.sensed, p.h_probe, h_given + p.head_clearance)
+    h_dn = jnp.where(p.sensed, drop, h_given) - p.head_clearance
+    return go, jnp.where(p.down, h_dn, h_up)
+
+
+def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
+    """One control tick: (state, obs) -> (new state, Control). Pure; jits and vmaps."""
+    p, g, st = params, params.geometry, state
+    n, L, r = g.n_modules, g.module_length, g.wheel_radius
+    t = jnp.asarray(obs.t, st.slot_t0.dtype)
+    running = st.reason == sm.RUNNING
+    theta = sm.module_pitch(obs.head_quat, obs.psi)
+    on_count, off_count, on_db, off_db = _wheels(p, st, obs, theta)
+
+    # Operator estimate from the head's sensor (used by 'sensed').
+    gh = so.head_ground(obs, theta, L, r, p.sensor_depth)
+    op = so.update_estimate(st.op, gh, 0.3, 0.05, p.est_tol)
+
+    i, ph, t0, h, dl = st.slot_i, st.slot_phase, st.slot_t0, st.slot_h, st.slot_dl
+    tt = (t - t0) / p.t_psi
+    done = tt >= 1.0
+
+    # Phase ends: forming -> waiting; shifting -> waiting one module back (or off the
+    # tail); unforming -> idle.
+    formed = (ph == sm.FORMING) & done
+    shifted = (ph == sm.SHIFTING) & done
+    unformed = (ph == sm.UNFORMING) & done
+    i = jnp.where(shifted, i + 1, i)
+    past_tail = i > n
+    ph = jnp.select([formed, shifted & ~past_tail, shifted & past_tail, unformed],
+                    [sm.WAITING, sm.WAITING, sm.IDLE, sm.IDLE], ph)
+    t0 = jnp.where(formed | shifted | unformed, t, t0)
+
+    # Sensed, up: settle the head slot's height on the riser seen under the head.
+    head = (ph == sm.WAITING) & (i == 1) & ~p.down & p.sensed & ~op.locked
+    seen = (op.stable >= p.est_ticks) & so.riser_in_range(op.g_fast, L)
+    target = op.g_fast + p.head_clearance
+    h = jnp.where(head & seen, target, h)
+    op = op.replace(locked=op.locked | jnp.any(head & seen))
+    probing = jnp.any(head) & ~jnp.any(head & seen)
+    probe_s = jnp.where(probing, op.probe_s + st.v * p.dt, 0.0)
+    give_up = probing & (probe_s > p.no_stage_distance)
+    ph = jnp.where(head & give_up, sm.UNFORMING, ph)
+    t0 = jnp.where(head & give_up, t, t0)
+    op = op.replace(probe_s=probe_s, no_stage=op.no_stage | give_up)
+
+    # Start conditions (III-B, III-E) and each shift's Delta_L (eq. 12; III-E).
+    a_on = sm.a_wheel_on(i, on_db, sm.sensor_tilt(theta), sm.axle_heights(theta, L), h, r,
+                         p.ground_margin + p.head_clearance)
+    start = sm.start_condition(i, ph, on_db, off_db, p.down, a_on) & running
+    dl_down = jax.vmap(descent_forward, (None, None, None, 0, None, None))(
+        L, r, p.body_below, h, p.trigger_offset, 32)
+    dl = jnp.where(start, jnp.where(p.down, jnp.maximum(p.delta_L, dl_down), p.delta_L), dl)
+    ph = jnp.where(start, sm.SHIFTING, ph)
+    t0 = jnp.where(start, t, t0)
+
+    # New head slot in the first idle record.
+    go, h_new = _head_slot(p, st.replace(slot_i=i, slot_phase=ph), obs, op, off_db, t, running)
+    k = jnp.argmax(ph == sm.IDLE)
+    new = go & (ph[k] == sm.IDLE) & (jnp.arange(i.shape[0]) == k)
+    i = jnp.where(new, 1, i)
+    ph = jnp.where(new, sm.FORMING, ph)
+    t0 = jnp.where(new, t, t0)
+    h = jnp.where(new, h_new, h)
+    op = op.replace(locked=jnp.where(jnp.any(new), False, op.locked))
+    stage = st.stage + jnp.any(new).astype(jnp.int32)
+
+    # Pitch targets from every slot (eqs. 6-10, App. A), never beyond the limit.
+    tt = jnp.clip((t - t0) / p.t_psi, 0.0, 1.0)
+    ang, exact = sm.slot_angles(L, h, ph, tt, p.down, g.pitch_limit)
+    psi = jnp.clip(sm.compose_pitch(n, i, ang), -g.pitch_limit, g.pitch_limit)
+
+    # Speed: operator's v, eq. (12) while shifting, zero while the descending head folds.
+    shifting = ph == sm.SHIFTING
+    v_shift = jnp.min(jnp.where(shifting, dl / p.t_psi, jnp.inf))
+    folding = p.down & jnp.any(ph == sm.FORMING)
+    v = jnp.where(jnp.any(shifting), v_shift, jnp.where(folding, 0.0, p.v))
+    v = jnp.where((t < p.t_start) | ~((st.reason == sm.RUNNING) | (st.reason == sm.SUCCESS)),
+                  0.0, v)
+
+    # Why the climb ends (the controller's own view; physics decides the episode).
+    event = jnp.any(formed | shifted | unformed | start | new)
+    t_event = jnp.where(event, t, st.t_event)
+    sat = jnp.any(jnp.abs(obs.effort_pitch) > 0.95 * p.stall_torque)
+    sat_t = jnp.where(sat & ~event, st.sat_t + p.dt, 0.0)
+    w, x, y, z = obs.head_quat[0], obs.head_quat[1], obs.head_quat[2], obs.head_quat[3]
+    rolled = jnp.abs(2.0 * (y * z + w * x)) > p.roll_limit
+    at_limit = jnp.any(jnp.abs(obs.psi) > g.pitch_limit - jnp.radians(1.0))
+    stuck_limit = jnp.any(shifting & ~exact) & at_limit
+    idle = ~jnp.any(ph != sm.IDLE)
+    finished = idle & (stage > 0) & jnp.where(p.sensed, op.no_stage | p.down, stage >= p.n_stages)
+    finished = finished & jnp.where(p.down & p.sensed, t - t_event > p.no_stage_distance / p.v, True)
+    stalled = t - t_event > p.stuck_time
+    verdict = jnp.select(
+        [rolled, finished, stalled & stuck_limit, sat_t > p.sat_time, stalled, t > p.t_max],
+        [sm.FELL, sm.SUCCESS, sm.JOINT_LIMIT, sm.TORQUE_SATURATED, sm.STUCK, sm.TIMEOUT],
+        sm.RUNNING)
+    reason = jnp.where(running, verdict, st.reason).astype(jnp.int32)
+
+    ctrl = Control(phi=jnp.zeros(n, psi.dtype), psi=psi, relax_yaw=jnp.zeros(n, bool),
+                   relax_pitch=jnp.zeros(n - 1, bool),
+                   wheel_speed=jnp.full((n + 1, 2), v, psi.dtype))
+    new_state = ShiftState(i, ph, t0, h, dl, on_count, off_count, stage, op, st.s + v * p.dt,
+                           t_event, sat_t, reason, st.n_shifts + jnp.sum(shifted), v)
+    return new_state, ctrl

@@ -1,0 +1,132 @@
+"""Connecting-part slots of the stair controller: sensing, start conditions, pitch targets.
+
+A robot on stairs carries up to ``K`` connecting parts at once (its 1.63 m spans several
+steps). Each is a *slot* with a fixed-size record: its front module ``i`` (modules i, i+1
+form the part, paper III-A), its riser height ``h``, its phase and the start time of that
+phase. Slots never share a module while waiting (condition 1, III-B), so their pitch
+contributions are added: each one bends only the joints around its own two modules.
+
+Indices follow types.py: axle k = 0..n, pitch joint k = 1..n-1 is ``psi[k - 1]``.
+Wheel a = axle i-1, b = axle i+2, c = axle i+1 (descent trigger, III-E).
+"""
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from controller_jax.shift_geometry import cam, shift_down_angles, shift_up_angles
+from controller_jax.shift_limits import limit_shift_angles
+
+# Slot phases.
+IDLE, FORMING, WAITING, SHIFTING, UNFORMING = 0, 1, 2, 3, 4
+# Why the climb ended, the controller's view (same codes as sweep.metrics.Outcome).
+RUNNING, SUCCESS, STUCK, FELL, JOINT_LIMIT, TORQUE_SATURATED, TIMEOUT = 0, 1, 2, 3, 4, 5, 7
+
+
+def module_pitch(head_quat, psi):
+    """(n,) head-ward pitch theta_k of module k = 1..n above the horizontal [rad].
+
+    Module 1 from the head IMU (yaw joints at zero), then theta_{k+1} = theta_k - psi_k.
+    """
+    w, x, y, z = head_quat[0], head_quat[1], head_quat[2], head_quat[3]
+    theta1 = jnp.arctan2(2.0 * (x * z - w * y), 1.0 - 2.0 * (y * y + z * z))
+    return theta1 - jnp.concatenate([jnp.zeros(1, psi.dtype), jnp.cumsum(psi)])
+
+
+def sensor_tilt(theta):
+    """(n+1,) pitch of each axle's bottom sensor: axle k < n sits on module k+1, n on n."""
+    return jnp.concatenate([theta, theta[-1:]])
+
+
+def axle_heights(theta, L):
+    """(n+1,) axle heights relative to the head axle, from module pitches (sagittal FK)."""
+    drop = L * jnp.sin(theta)  # z_{k-1} - z_k over module k
+    return -jnp.concatenate([jnp.zeros(1, theta.dtype), jnp.cumsum(drop)])
+
+
+def clearance(bottom_range, tilt, sensor_depth):
+    """(n+1,) vertical distance axle centre -> ground under the ray, (rho + e) cos(tilt).
+
+    The ray starts ``e`` below the axle along the module's -z and tilts with the module;
+    NaN where the ray saw nothing.
+    """
+    c = (bottom_range + sensor_depth) * jnp.cos(tilt)
+    return jnp.where(bottom_range >= 0.0, c, jnp.nan)
+
+
+def on_tread(bottom_range, tilt, sensor_depth, r, margin):
+    """(n+1,) bool: the axle's wheels stand on a tread (reading within margin of rest).
+
+    Two-sided, so a ray along a vertical module (cos ~ 0) or hitting a riser close by is
+    never taken for a tread.
+    """
+    c = clearance(bottom_range, tilt, sensor_depth)
+    return jnp.abs(c - r) < margin
+
+
+def debounce(count, cond, cap=1000):
+    """Consecutive-tick counter of ``cond`` (reset on a miss)."""
+    return jnp.where(cond, jnp.minimum(count + 1, cap), 0)
+
+
+def _pad_true(x, n_extra):
+    return jnp.concatenate([x, jnp.ones(n_extra, bool)])
+
+
+def start_condition(slot_i, phase, on_db, off_db, down, a_on=None):
+    """(K,) bool: a waiting slot may start its shift (III-B up; III-E down).
+
+    up: module b not a connecting part (no slot within 2 behind), wheels a and b on a
+    tread. down: the same for a', b' plus wheel c off the tread. A wheel beyond the tail
+    (b, c of the last modules) does not exist and does not block.
+    """
+    n1 = on_db.shape[0]
+    on = _pad_true(on_db, 3)
+    off = _pad_true(off_db, 3)
+    active = phase != IDLE
+    behind = slot_i[None, :] - slot_i[:, None]  # [s, s']: i_{s'} - i_s
+    blocked = jnp.any(active[None, :] & (behind >= 1) & (behind <= 2), axis=1)
+    a = jnp.clip(slot_i - 1, 0, n1 + 2)
+    b = jnp.clip(slot_i + 2, 0, n1 + 2)
+    c = jnp.clip(slot_i + 1, 0, n1 + 2)
+    a_ok = on[a] if a_on is None else a_on
+    ok = a_ok & on[b] & ~blocked
+    return (phase == WAITING) & ok & jnp.where(down, off[c], True)
+
+
+def slot_angles(L, h, phase, t_tilde, down, psi_L):
+    """(K, 5) [psi_{i-2} .. psi_{i+2}] of each slot and whether they are exact (App. A).
+
+    Waiting: the shape at t~ = 0; shifting: eqs. (6)-(10) at the cam; forming (head
+    slot): from straight to the t~ = 0 shape along the cam; unforming: back.
+    """
+    tt = jnp.where(phase == SHIFTING, t_tilde, 0.0)
+    up4 = shift_up_angles(L, h, tt)
+    dn4 = shift_down_angles(L, h, tt)
+    up5, exact = limit_shift_angles(L, up4, psi_L)
+    dn5 = jnp.clip(jnp.concatenate([jnp.zeros_like(dn4[..., :1]), dn4], -1), -psi_L, psi_L)
+    ang = jnp.where(down, dn5, up5)
+    exact = jnp.where(down, jnp.all(jnp.abs(dn4) <= psi_L, -1), exact)
+    scale = jnp.select([phase == FORMING, phase == UNFORMING, phase == IDLE],
+                       [cam(t_tilde), 1.0 - cam(t_tilde), 0.0], 1.0)
+    return ang * scale[:, None], exact | (phase != SHIFTING)
+
+
+def compose_pitch(n, slot_i, slot_ang):
+    """(n-1,) pitch targets: each slot's 5 angles added at joints i-2..i+2 (others dropped)."""
+    joints = slot_i[:, None] + jnp.arange(-2, 3)[None, :]  # paper joint numbers
+    valid = (joints >= 1) & (joints <= n - 1)
+    idx = jnp.clip(joints - 1, 0, n - 2)
+    return jnp.zeros(n - 1, slot_ang.dtype).at[idx.ravel()].add(
+        jnp.where(valid, slot_ang, 0.0).ravel())
+
+
+def a_wheel_on(slot_i, on_db, tilt, z, h, r, margin):
+    """(K,) wheel a (a') on its tread. Its sensor rides on module i; where that module is
+    steep (the descent's vertical module, |cos| < 0.5) the ray looks along the riser, so
+    proprioception decides: a' is h below wheel b' (sensed on its tread), within margin."""
+    n1 = on_db.shape[0]
+    a = jnp.clip(slot_i - 1, 0, n1 - 1)
+    b = jnp.clip(slot_i + 2, 0, n1 - 1)
+    steep = jnp.abs(jnp.cos(tilt[a])) < 0.5
+    fk = (jnp.abs(z[b] - z[a] - h) < margin) & on_db[b]
+    return jnp.where(steep, fk, on_db[a])

@@ -1,0 +1,57 @@
+"""The operator's commands of Fig. 4 for the stair controller: next stage, next riser height.
+
+``given``: the riser heights come from the params, one per stage (the paper's experiments,
+where the operator set the height by eye). ``sensed``: automated from the head's bottom
+distance sensor and the body's proprioception (head IMU pitch + measured pitch angles):
+
+* the ground under the head is measured relative to the ground under axle 3 (wheel b of
+  the head slot, on the lower tread), ``g = z_0 - (rho_0 + e) cos(theta_1) - (z_3 - r)``;
+* up: the head is raised to a probe height (the tallest riser the design can climb); once
+  ``g`` settles (fast and slow averages agree) on a value in the two-module range, that is
+  the riser height and the head is lowered onto the tread. No riser seen for
+  ``no_stage_distance`` of travel: no next stage, the probe is folded away;
+* down: a drop ``-g`` in the two-module range under the head is the next riser.
+"""
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from controller_jax.pytree import pytree_dataclass
+from controller_jax.shift_machine import axle_heights, clearance, sensor_tilt
+
+
+@pytree_dataclass
+class OperatorState:
+    g_fast: jax.Array  # fast average of the head's ground height over axle 3's [m]
+    g_slow: jax.Array  # slow average [m]
+    stable: jax.Array  # int: ticks with fast and slow averages within tolerance
+    locked: jax.Array  # bool: the head slot's height has been set from the sensor
+    probe_s: jax.Array  # travel with the probe up and no riser seen [m]
+    no_stage: jax.Array  # bool: the operator says there is no next stage (latched)
+
+
+def init_operator(dtype=jnp.float32) -> OperatorState:
+    z = jnp.zeros((), dtype)
+    return OperatorState(z, z, jnp.int32(0), jnp.asarray(False), z, jnp.asarray(False))
+
+
+def head_ground(obs, theta, L, r, sensor_depth):
+    """Ground height under the head's sensor ray relative to the tread under axle 3 [m]."""
+    z = axle_heights(theta, L)
+    clr = clearance(obs.bottom_range, sensor_tilt(theta), sensor_depth)
+    return z[0] - clr[0] - (z[3] - r)
+
+
+def update_estimate(st: OperatorState, g, alpha_fast, alpha_slow, tol):
+    """Averages of the head's ground height; a miss (NaN) keeps the old averages."""
+    ok = jnp.isfinite(g)
+    gf = jnp.where(ok, st.g_fast + alpha_fast * (g - st.g_fast), st.g_fast)
+    gs = jnp.where(ok, st.g_slow + alpha_slow * (g - st.g_slow), st.g_slow)
+    stable = jnp.where(ok & (jnp.abs(gf - gs) < tol), st.stable + 1, 0)
+    return st.replace(g_fast=gf, g_slow=gs, stable=jnp.minimum(stable, 1000))
+
+
+def riser_in_range(h, L):
+    """A height the two-module connecting part could span, with a little slack."""
+    return (h > 0.8 * L) & (h < 2.0 * L + 0.02)

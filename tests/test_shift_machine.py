@@ -1,0 +1,152 @@
+"""Stair controller, pure JAX: the state machine on synthetic sensor sequences, limits, vmap."""
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from controller_jax import shift
+from controller_jax import shift_machine as sm
+from controller_jax.types import Observation
+from models.robot.design import RobotDesign
+from models.terrain.families import stairs
+from sweep.shift_params import predicted_feasible, shift_params
+
+DESIGN = RobotDesign()
+N = DESIGN.n_modules
+REST = 0.027  # bottom reading of an axle on a tread (builder.range_at_rest)
+AIR = 0.30
+
+
+def obs(t, ranges, psi=None):
+    return Observation(t=jnp.float32(t), phi=jnp.zeros(N, jnp.float32),
+                       psi=jnp.zeros(N - 1, jnp.float32) if psi is None else jnp.asarray(psi, jnp.float32),
+                       effort_yaw=jnp.zeros(N, jnp.float32), effort_pitch=jnp.zeros(N - 1, jnp.float32),
+                       bottom_range=jnp.asarray(ranges, jnp.float32),
+                       head_quat=jnp.array([1.0, 0, 0, 0], jnp.float32), head_pos=jnp.zeros(3, jnp.float32))
+
+
+def params(terrain, **cfg):
+    return shift_params(DESIGN, terrain, cfg, 0.02)
+
+
+def run(p, readings, t0=0.0, state=None):
+    """Feed a sequence of bottom readings (one row per tick); return the states and controls."""
+    step = jax.jit(shift.shift_step)
+    st = shift.init_state(p, obs(t0, readings[0])) if state is None else state
+    out = []
+    for k, rng in enumerate(readings):
+        st, ctrl = step(p, st, obs(t0 + 0.02 * k, rng))
+        out.append((st, ctrl))
+    return out
+
+
+def test_up_head_forms_then_waits_for_wheels_a_and_b():
+    p = params(stairs(), t_start=0.0)
+    ground = np.full(N + 1, REST)
+    head_air = ground.copy()
+    head_air[0] = AIR  # wheel a (the head) not yet over the tread
+    seq = [head_air] * 150 + [ground] * 10
+    out = run(p, seq)
+    phases = np.array([int(s.slot_phase[0]) for s, _ in out])
+    assert phases[0] == sm.FORMING
+    assert set(phases[110:150]) == {sm.WAITING}  # formed after t_psi, a still off
+    # debounce: the shift starts on the third consecutive tick with a on the tread
+    first = 150 + np.argmax(phases[150:] == sm.SHIFTING)
+    assert first == 152
+    # eq. (12): forward speed Delta_L / t_psi during the shift, the operator's v before
+    assert np.isclose(float(out[first][1].wheel_speed[0, 0]), 0.5 * 0.05 / 2.0)
+    assert np.isclose(float(out[140][1].wheel_speed[0, 0]), 0.1)
+
+
+def test_shift_moves_the_part_back_one_module_and_noise_does_not_start_it():
+    p = params(stairs(), t_start=0.0)
+    ground = np.full(N + 1, REST)
+    rng = np.random.default_rng(0)
+    noisy_air = [np.where(np.arange(N + 1) == 0, AIR + rng.normal(0, 0.005), ground) for _ in range(150)]
+    out = run(p, noisy_air + [ground] * 120)
+    assert all(int(s.slot_phase[0]) != sm.SHIFTING for s, _ in out[:150])
+    st = out[-1][0]
+    assert int(st.slot_i[0]) == 2 and int(st.n_shifts) >= 1
+    # the part at i = 2 uses pitch joints 1..4; joint 5 onwards stays straight
+    psi = np.asarray(out[-1][1].psi)
+    assert np.allclose(psi[4:], 0.0, atol=1e-6) and np.abs(psi[:4]).max() > 0.5
+
+
+def test_b_module_in_a_connecting_part_blocks_the_shift():
+    i = jnp.array([2, 3, 0, 0, 0])
+    ph = jnp.array([sm.WAITING, sm.WAITING, 0, 0, 0])
+    on = jnp.ones(N + 1, bool)
+    ok = sm.start_condition(i, ph, on, ~on, jnp.asarray(False))
+    assert not bool(ok[0]) and bool(ok[1])  # slot 2 waits for slot 3 to move on
+
+
+def test_descent_waits_for_the_c_wheel_to_leave_the_tread():
+    i = jnp.array([2, 0, 0, 0, 0])
+    ph = jnp.array([sm.WAITING, 0, 0, 0, 0])
+    on = jnp.ones(N + 1, bool)
+    down = jnp.asarray(True)
+    assert not bool(sm.start_condition(i, ph, on, ~on, down)[0])
+    c_off = on.at[3].set(False)  # c = axle i+1
+    assert bool(sm.start_condition(i, ph, c_off, ~c_off, down)[0])
+
+
+def test_descent_head_folds_when_axle_2_passes_the_edge():
+    p = params(stairs(direction="down"), t_start=0.0)
+    ground = np.full(N + 1, REST)
+    over = ground.copy()
+    over[:3] = AIR  # axles 0..2 beyond the nose
+    out = run(p, [ground] * 20 + [over] * 10)
+    phases = np.array([int(s.slot_phase[0]) for s, _ in out])
+    assert set(phases[:20]) == {sm.IDLE}
+    assert phases[-1] == sm.FORMING
+    assert float(out[-1][1].wheel_speed[0, 0]) == 0.0  # stops while the head folds down
+
+
+def test_joint_limit_avoidance_never_exceeds_113_deg():
+    L = DESIGN.module_length
+    lim = np.radians(113.0)
+    h = jnp.linspace(L, 2 * L, 64)[:, None]
+    t = jnp.linspace(0, 1, 65)[None, :]
+    for psi_L in (lim, np.radians(95.0)):  # a tighter limit brings App. A into play
+        ang, exact = sm.slot_angles(L, h.ravel().repeat(65), jnp.full(64 * 65, sm.SHIFTING),
+                                    jnp.tile(t.ravel(), 64), jnp.asarray(False), psi_L)
+        assert float(jnp.abs(ang).max()) <= psi_L + 1e-6
+        # wheel i-2 keeps its height (it stays on the tread) where the correction is exact
+        from controller_jax.shift_geometry import sagittal_fk
+        psi = jnp.concatenate([jnp.zeros((ang.shape[0], 1)), ang], -1)  # module i+3 level
+        z = sagittal_fk(L, psi)[..., 1]  # axles i-3 .. i+3
+        ok = np.asarray(exact)
+        assert ok.mean() > 0.5
+        assert np.abs(np.asarray(z[:, 1] - z[:, 0])[ok]).max() < 1e-4
+
+
+def test_controller_output_stays_inside_the_pitch_limit():
+    p = params(stairs((0.185,) * 4, (0.255,) * 3), t_start=0.0)
+    ground = np.full(N + 1, REST)
+    for _, ctrl in run(p, [ground] * 400):
+        assert float(jnp.abs(ctrl.psi).max()) <= DESIGN.pitch_limit + 1e-6
+        assert float(jnp.abs(ctrl.phi).max()) == 0.0
+
+
+def test_jit_vmap_over_4096_matches_single_call():
+    B = 4096
+    p = params(stairs(), t_start=0.0)
+    rng = np.random.default_rng(1)
+    ranges = np.where(rng.random((B, N + 1)) < 0.8, REST, AIR) + rng.normal(0, 0.005, (B, N + 1))
+    t = rng.uniform(0, 5, B)
+    o = jax.vmap(lambda tt, rr: obs(tt, rr))(jnp.asarray(t, jnp.float32), jnp.asarray(ranges, jnp.float32))
+    st0 = jax.vmap(lambda oo: shift.init_state(p, oo))(o)
+    st0 = st0.replace(slot_i=st0.slot_i.at[:, 0].set(1 + rng.integers(0, 6, B)),
+                      slot_phase=st0.slot_phase.at[:, 0].set(rng.integers(0, 5, B)),
+                      slot_h=st0.slot_h.at[:, 0].set(rng.uniform(0.18, 0.36, B)))
+    batched = jax.jit(jax.vmap(shift.shift_step, in_axes=(None, 0, 0)))(p, st0, o)
+    single = jax.jit(shift.shift_step)
+    for k in (0, 1, 2049, B - 1):
+        one = single(p, jax.tree.map(lambda x: x[k], st0), jax.tree.map(lambda x: x[k], o))
+        jax.tree.map(lambda b, s: np.testing.assert_allclose(b[k], s, rtol=1e-5, atol=1e-5), batched, one)
+
+
+def test_eq_11_prediction():
+    assert predicted_feasible(DESIGN, stairs())
+    assert predicted_feasible(DESIGN, stairs((0.185,) * 10, (0.255,) * 9))
+    assert not predicted_feasible(DESIGN, stairs((0.25, 0.25), (0.22,)))  # tread < L + Delta_a
+    assert not predicted_feasible(DESIGN, stairs((0.35,) * 3, (0.25,) * 2))  # h > h_max 0.347
