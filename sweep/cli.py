@@ -3,6 +3,8 @@
     sweep run [STUDY] [--out DIR] [--backend mjx|mujoco] [--resume | --force] [--limit N]
               [--seed S] [--chunk-size N]
     sweep validate STUDY
+    sweep replay OUT --episode ID [--rrd FILE] [--video FILE.mp4]
+    sweep bench [STUDY] [--mjx-batches 1024,4096] [--native-batch 64]
 
 With no STUDY, `run` runs the embedded default study (studies/smoke.toml).
 Exit status: 0 done, 2 bad input (study file, output folder), 1 anything else.
@@ -109,6 +111,13 @@ def main(argv: list[str] | None = None) -> int:
     val = sub.add_parser("validate", help="check a study without simulating")
     val.add_argument("study")
     val.set_defaults(func=_validate)
+    from sweep.replay import add_replay_parser
+
+    add_replay_parser(sub)
+    bench = sub.add_parser("bench", help="MJX against native MuJoCo on one study (prints a table)",
+                           add_help=False)
+    bench.add_argument("rest", nargs=argparse.REMAINDER)
+    bench.set_defaults(func=lambda a: __import__("sweep.bench", fromlist=["main"]).main(a.rest))
     args = parser.parse_args(argv)
     from sweep.storage import StorageError
     from sweep.study import StudyError
