@@ -1,0 +1,138 @@
+"""`sweep bench`: episodes/s of the MJX backend at several batch sizes against native
+MuJoCo on every host core, for the same episodes, in one table.
+
+The benchmark study's episodes are replicated to each batch size (trial seeds differ, so
+sensor noise, when enabled, differs). Every episode runs its full duration: the bench
+episodes do not end early, so the work per episode is fixed. Printed columns:
+episodes/s, physics steps/s, compile time, peak device memory per episode, the
+controller's share of a control tick, and the outcome agreement with native MuJoCo.
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+
+import jax
+import numpy as np
+
+from sweep.assemble import episode_spec
+from sweep.build import build_group
+from sweep.study import episodes, load_study
+
+
+def _specs(study, n: int):
+    base = episodes(study)
+    specs = []
+    for k in range(n):
+        spec, controller = episode_spec(study, base[k % len(base)])
+        specs.append(dataclasses.replace(spec, seed=k))
+    return specs, controller
+
+
+def bench_native(study, n: int, threads: int) -> dict:
+    from sweep.native_batch import run_group
+
+    specs, controller = _specs(study, n)
+    group = build_group(specs, controller, study.duration, study.control_dt)
+    start = time.perf_counter()
+    metrics = run_group(group, nthread=threads)
+    wall = time.perf_counter() - start
+    steps = n * group.program.n_ticks * group.substeps
+    return {"backend": "mujoco", "batch": n, "threads": threads, "wall_s": wall,
+            "episodes_per_s": n / wall, "steps_per_s": steps / wall,
+            "outcome": np.asarray(metrics.outcome).tolist()}
+
+
+def bench_mjx(study, n: int) -> dict:
+    from sweep.mjx_rollout import sharded_rollout
+    from sweep.model_stack import stack_models
+    from sweep.episode import tick
+    from sweep.mjx_rollout import readout
+    from mujoco import mjx
+
+    specs, controller = _specs(study, n)
+    group = build_group(specs, controller, study.duration, study.control_dt)
+    model, axes = stack_models([s.model for s in group.scenes])
+    run = sharded_rollout(group.program, group.substeps, axes)
+    start = time.perf_counter()  # the first call compiles
+    metrics = run(model, group.params)
+    jax.block_until_ready(metrics)
+    first = time.perf_counter() - start
+    start = time.perf_counter()
+    metrics = run(model, group.params)
+    jax.block_until_ready(metrics)
+    wall = time.perf_counter() - start
+    steps = n * group.program.n_ticks * group.substeps
+    stats = jax.local_devices()[0].memory_stats() or {}
+    # The controller + metrics share of a tick: the same vmapped tick alone, on real readouts.
+    data = jax.vmap(lambda m: mjx.forward(m, mjx.make_data(m)), in_axes=(axes,))(model)
+    from sweep.episode import begin
+    import functools
+    carry = jax.jit(jax.vmap(functools.partial(begin, group.program)))(group.params,
+                                                                        jax.vmap(readout)(data))
+    tick_fn = jax.jit(jax.vmap(functools.partial(tick, group.program), in_axes=(0, 0, 0, None)))
+    r = jax.vmap(readout)(data)
+    jax.block_until_ready(tick_fn(group.params, carry, r, False))
+    t0 = time.perf_counter()
+    for _ in range(20):
+        out = tick_fn(group.params, carry, r, False)
+    jax.block_until_ready(out)
+    tick_s = (time.perf_counter() - t0) / 20
+    return {"backend": "mjx", "batch": n, "wall_s": wall, "compile_s": first - wall,
+            "episodes_per_s": n / wall, "steps_per_s": steps / wall,
+            "peak_bytes_per_episode": stats.get("peak_bytes_in_use", 0) / n,
+            "controller_share": tick_s / (wall / group.program.n_ticks),
+            "outcome": np.asarray(metrics.outcome).tolist(), "device": jax.devices()[0].device_kind}
+
+
+def table(rows: list[dict]) -> str:
+    native = [r for r in rows if r["backend"] == "mujoco"]
+    base = native[0]["episodes_per_s"] if native else float("nan")
+    ref = native[0]["outcome"] if native else None
+    head = (f"{'backend':8} {'batch':>6} {'ep/s':>9} {'steps/s':>11} {'compile s':>9} "
+            f"{'MB/ep':>7} {'ctrl %':>6} {'x native':>8} {'agree %':>7}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        agree = "" if ref is None else \
+            f"{100 * np.mean(np.array(r['outcome'][:len(ref)]) == np.array(ref[:len(r['outcome'])])):.0f}"
+        lines.append(
+            f"{r['backend']:8} {r['batch']:>6} {r['episodes_per_s']:>9.2f} {r['steps_per_s']:>11.0f} "
+            f"{r.get('compile_s', float('nan')):>9.1f} "
+            f"{r.get('peak_bytes_per_episode', float('nan')) / 1e6:>7.2f} "
+            f"{100 * r.get('controller_share', float('nan')):>6.1f} "
+            f"{r['episodes_per_s'] / base:>8.1f} {agree:>7}")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="sweep bench", description=__doc__)
+    p.add_argument("study", nargs="?", default="studies/bench.toml")
+    p.add_argument("--mjx-batches", default="1024,4096,16384")
+    p.add_argument("--native-batch", type=int, default=64)
+    p.add_argument("--threads", type=int, default=os.cpu_count())
+    p.add_argument("--json", help="append each row as a JSON line to this file")
+    args = p.parse_args(argv)
+    study = load_study(args.study)
+    rows = []
+
+    def emit(row):
+        rows.append(row)
+        print(json.dumps({k: v for k, v in row.items() if k != "outcome"}), file=sys.stderr)
+        if args.json:
+            with open(args.json, "a") as f:
+                f.write(json.dumps(row) + "\n")
+
+    if args.native_batch:
+        emit(bench_native(study, args.native_batch, args.threads))
+    for n in [int(x) for x in args.mjx_batches.split(",") if x]:
+        emit(bench_mjx(study, n))
+    print(table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
