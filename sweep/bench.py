@@ -89,6 +89,34 @@ def bench_mjx(study, n: int) -> dict:
             "outcome": np.asarray(metrics.outcome).tolist(), "device": jax.devices()[0].device_kind}
 
 
+def bench_physics(study, n: int, steps: int = 200) -> dict:
+    """Physics alone: `steps` vmapped mjx.step calls in a fori_loop, compile timed apart."""
+    from mujoco import mjx
+
+    from sweep.model_stack import stack_models
+
+    specs, controller = _specs(study, n)
+    group = build_group(specs, controller, study.duration, study.control_dt)
+    model, axes = stack_models([s.model for s in group.scenes])
+
+    def run(m):
+        d = mjx.make_data(m)
+        return jax.lax.fori_loop(0, steps, lambda _, x: mjx.step(m, x), d).qpos
+
+    fn = jax.jit(jax.vmap(run, in_axes=(axes,), axis_size=n))
+    start = time.perf_counter()
+    compiled = fn.lower(model).compile()
+    compile_s = time.perf_counter() - start
+    jax.block_until_ready(compiled(model))
+    start = time.perf_counter()
+    jax.block_until_ready(compiled(model))
+    wall = time.perf_counter() - start
+    ncon = mjx.make_data(mjx.put_model(group.scenes[0].model))._impl.contact.dist.shape[0]
+    return {"backend": "mjx-physics", "batch": n, "steps": steps, "compile_s": compile_s,
+            "wall_s": wall, "steps_per_s": n * steps / wall, "step_ms": 1e3 * wall / steps,
+            "contacts": ncon, "episodes_per_s": float("nan"), "outcome": []}
+
+
 def table(rows: list[dict]) -> str:
     native = [r for r in rows if r["backend"] == "mujoco"]
     base = native[0]["episodes_per_s"] if native else float("nan")
@@ -97,6 +125,11 @@ def table(rows: list[dict]) -> str:
             f"{'MB/ep':>7} {'ctrl %':>6} {'x native':>8} {'agree %':>7}")
     lines = [head, "-" * len(head)]
     for r in rows:
+        if r["backend"] == "mjx-physics":
+            lines.append(f"{r['backend']:8} {r['batch']:>6} {'':>9} {r['steps_per_s']:>11.0f} "
+                         f"{r['compile_s']:>9.1f}   ({r['step_ms']:.2f} ms a step, "
+                         f"{r['contacts']} contact slots)")
+            continue
         agree = "" if ref is None else \
             f"{100 * np.mean(np.array(r['outcome'][:len(ref)]) == np.array(ref[:len(r['outcome'])])):.0f}"
         lines.append(
@@ -115,8 +148,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--native-batch", type=int, default=64)
     p.add_argument("--threads", type=int, default=os.cpu_count())
     p.add_argument("--json", help="append each row as a JSON line to this file")
+    p.add_argument("--physics-batches", default="", help="time bare mjx.step at these batches")
+    p.add_argument("--duration", type=float, help="override the study's episode duration [s]")
     args = p.parse_args(argv)
     study = load_study(args.study)
+    if args.duration:
+        study = dataclasses.replace(study, duration=args.duration)
     rows = []
 
     def emit(row):
@@ -126,6 +163,8 @@ def main(argv: list[str] | None = None) -> int:
             with open(args.json, "a") as f:
                 f.write(json.dumps(row) + "\n")
 
+    for n in [int(x) for x in args.physics_batches.split(",") if x]:
+        emit(bench_physics(study, n))
     if args.native_batch:
         emit(bench_native(study, args.native_batch, args.threads))
     for n in [int(x) for x in args.mjx_batches.split(",") if x]:
