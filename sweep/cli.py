@@ -12,7 +12,6 @@ Exit status: 0 done, 2 bad input (study file, output folder), 1 anything else.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import os
 import sys
 
@@ -20,45 +19,14 @@ EXIT_BAD_INPUT = 2
 
 
 def _load(path: str | None, seed: int | None):
-    from sweep.study import load_default_study, load_study
+    from sweep.study import load_default_study, load_study, study_from_spec
 
     study = load_default_study() if path is None else load_study(path)
-    if seed is not None:
-        from sweep.study import loads_study
-        import tomllib
-
-        raw = tomllib.loads(_study_text(path))
-        raw.setdefault("study", {})["seed"] = seed
-        study = loads_study(_dump_toml(raw), file=study.file)
+    if seed is not None:  # rebuild from the canonical spec with the other seed
+        spec = study.spec_dict
+        spec["study"]["seed"] = seed
+        study = study_from_spec(spec, study.file)
     return study
-
-
-def _study_text(path: str | None) -> str:
-    if path is None:
-        import importlib.resources
-
-        return importlib.resources.files("sweep").joinpath("default_study.toml").read_text()
-    with open(path, encoding="utf-8") as f:
-        return f.read()
-
-
-def _dump_toml(raw: dict) -> str:
-    """A minimal TOML writer for a parsed study (tables of scalars, lists, inline tables)."""
-    def value(v):
-        if isinstance(v, bool):
-            return "true" if v else "false"
-        if isinstance(v, str):
-            return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
-        if isinstance(v, dict):
-            return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
-        if isinstance(v, (list, tuple)):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        return repr(v)
-    lines = []
-    for table, body in raw.items():
-        lines.append(f"[{table}]")
-        lines += [f"{k} = {value(v)}" for k, v in body.items()]
-    return "\n".join(lines) + "\n"
 
 
 def _validate(args: argparse.Namespace) -> int:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import sys
 from pathlib import Path
@@ -50,32 +49,6 @@ class ReplayResult:
         return self.outcome == self.stored_outcome
 
 
-def _toml(raw: dict) -> str:
-    """TOML for a study made of tables of JSON values (JSON strings are TOML strings)."""
-    def value(v: Any) -> str:
-        if isinstance(v, dict):
-            return "{ " + ", ".join(f"{k} = {value(x)}" for k, x in v.items()) + " }"
-        if isinstance(v, list):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        return json.dumps(v) if isinstance(v, (bool, str)) else repr(v)
-    return "".join(f"[{t}]\n" + "".join(f"{k} = {value(v)}\n" for k, v in body.items())
-                   for t, body in raw.items())
-
-
-def study_from_spec(spec: dict, label: str = "<spec>") -> Any:
-    """Invert Study.spec_dict: a list is {"values": [...]} there; max_instances is not
-    part of the spec (it changes no result), so it is lifted."""
-    def plain(v: Any) -> Any:
-        return v["values"] if isinstance(v, dict) and set(v) == {"values"} else v
-    raw = {t: {k: plain(v) for k, v in spec[t].items()} for t in
-           ("study", "design", "terrain", "controller", "episode", "physics", "randomize")}
-    raw["study"]["max_instances"] = 2 ** 62
-    if raw["study"].get("sampling") == "grid":
-        raw["study"].pop("samples", None)  # 0 in the spec, and no valid key value
-    from sweep.study import loads_study
-    return loads_study(_toml(raw), label)
-
-
 def load_sweep(out_dir: str | os.PathLike) -> tuple[Any, dict]:
     """(Study, manifest header) of a sweep's output folder; ReplayError if unusable."""
     from sweep.storage import MANIFEST, StorageError, read_manifest
@@ -87,6 +60,7 @@ def load_sweep(out_dir: str | os.PathLike) -> tuple[Any, dict]:
         header, _, _ = read_manifest(out)
         if "spec" not in header:
             raise ReplayError(f"{out / MANIFEST}: the header holds no study spec")
+        from sweep.study import study_from_spec
         study = study_from_spec(header["spec"], f"{out / MANIFEST} (spec)")
     except (StorageError, StudyError) as e:
         raise ReplayError(str(e)) from None

@@ -24,7 +24,7 @@ from sweep.schema import Key
 from sweep.space import Param
 
 __all__ = ["StudyError", "Study", "Instance", "Episode", "load_study", "loads_study",
-           "load_default_study", "expand", "episodes"]
+           "load_default_study", "expand", "episodes", "study_from_spec"]
 
 
 class StudyError(ValueError):
@@ -101,6 +101,21 @@ def load_study(path: str | os.PathLike | Any) -> Study:
     except UnicodeDecodeError:
         raise StudyError(label, None, None, "not a UTF-8 text file") from None
     return loads_study(text, label)
+
+
+def study_from_spec(spec: dict, label: str = "<spec>") -> "Study":
+    """Invert Study.spec_dict: a list is {"values": [...]} there; max_instances is not
+    part of the spec (it changes no result), so it is lifted."""
+    def plain(v: Any) -> Any:
+        return v["values"] if isinstance(v, dict) and set(v) == {"values"} else v
+    raw = {t: {k: plain(v) for k, v in spec[t].items()} for t in
+           ("study", "design", "terrain", "controller", "episode", "physics", "randomize")}
+    raw["study"]["max_instances"] = 2 ** 62
+    if raw["study"].get("sampling") == "grid":
+        raw["study"].pop("samples", None)  # 0 in the spec, and no valid key value
+    from sweep.toml_write import dumps
+
+    return loads_study(dumps(raw), label)
 
 
 def load_default_study() -> Study:

@@ -18,7 +18,8 @@ import rerun.chunk as rrc
 
 from controller_jax.curve import straight_curve
 from sweep.recording import connecting_strips, curve_points, find_field
-from sweep.replay import add_replay_parser, replay, study_from_spec
+from sweep.replay import add_replay_parser, replay
+from sweep.study import study_from_spec
 from sweep.runner import run_study
 from sweep.storage import load_results
 from sweep.study import loads_study

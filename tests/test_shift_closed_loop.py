@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import functools
 
-import numpy as np
 import pytest
 
 from controller_jax import shift_machine as sm
