@@ -3,6 +3,8 @@
     sweep run [STUDY] [--out DIR] [--backend mjx|mujoco] [--resume | --force] [--limit N]
               [--seed S] [--chunk-size N]
     sweep validate STUDY
+    sweep envelope FILE [--out DIR] [--backend mjx|mujoco]
+    sweep report OUT
     sweep replay OUT --episode ID [--rrd FILE] [--video FILE.mp4]
     sweep bench [STUDY] [--mjx-batches 1024,4096] [--native-batch 64]
 
@@ -60,6 +62,33 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _envelope(args: argparse.Namespace) -> int:
+    from sweep.envelope import load_envelopes, run_envelopes
+    from sweep.runner import run_study
+
+    load_envelopes(args.file)  # every metric's study is validated before anything runs
+    out = args.out or os.path.join("results", "runs", os.path.splitext(os.path.basename(args.file))[0])
+    os.makedirs(out, exist_ok=True)
+
+    def run(study, folder):
+        r = run_study(study, folder, backend=args.backend, resume=True, chunk_size=args.chunk_size)
+        print(f"{study.name}: {r['episodes']} episodes ({r['ran']} run now, "
+              f"{r['wall_s']:.0f} s): {r['outcomes']}", file=sys.stderr)
+
+    table = run_envelopes(args.file, out, run)
+    cols = [c for c in table.columns if c.startswith("design.")] + ["metric", "value", "unit"]
+    print(table[cols].to_string(index=False))
+    return 0
+
+
+def _report(args: argparse.Namespace) -> int:
+    from sweep.report import write_report
+
+    for path in write_report(args.out, args.note or ""):
+        print(path)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="sweep", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -79,6 +108,16 @@ def main(argv: list[str] | None = None) -> int:
     val = sub.add_parser("validate", help="check a study without simulating")
     val.add_argument("study")
     val.set_defaults(func=_validate)
+    env = sub.add_parser("envelope", help="success boundaries of an envelope file (coarse + fine)")
+    env.add_argument("file")
+    env.add_argument("--out")
+    env.add_argument("--backend", choices=("mjx", "mujoco"), default="mjx")
+    env.add_argument("--chunk-size", type=int)
+    env.set_defaults(func=_envelope)
+    rep = sub.add_parser("report", help="tables II/III and envelope plots from OUT/envelopes.csv")
+    rep.add_argument("out")
+    rep.add_argument("--note", help="provenance line for the tables (command, backend, device, date)")
+    rep.set_defaults(func=_report)
     from sweep.replay import add_replay_parser
 
     add_replay_parser(sub)

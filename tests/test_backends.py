@@ -41,7 +41,7 @@ operator = "box_climb"
 speed = 0.25
 
 [episode]
-duration = 6.0
+duration = 12.0
 control_dt = 0.02
 """
 

@@ -1,0 +1,215 @@
+"""Success envelopes: for each design, the boundary of success on one terrain parameter.
+
+An envelope file (TOML) lists metrics; each is a study of its own (its [metric.*] tables
+are a study's tables) plus the terrain parameter to sweep. A metric runs in two passes:
+a coarse grid over the whole range, then, for each group of designs sharing a coarse
+boundary, a fine grid at `resolution` between that boundary and the next coarse value.
+Each pass is an ordinary resumable sweep under OUT/<metric>/. Every boundary comes with
+its success-rate curve over the randomised trials (rate >= `min_rate` counts as success).
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import tomllib
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pandas as pd
+
+from sweep.storage import load_results
+from sweep.study import Study, StudyError, loads_study
+from sweep.toml_write import dumps
+
+# metric -> (unit, kind): kind "max"/"min" is a boundary on the swept parameter, "speed"
+# the mean ground speed of the successful episodes.
+METRICS = {
+    "propulsion_speed": ("m/s", "speed"),
+    "max_trench_width": ("m", "max"),
+    "max_step_without_riser": ("m", "max"),
+    "max_step_with_riser": ("m", "max"),
+    "min_l_path_width": ("m", "min"),
+    "max_stair_rise": ("m", "max"),
+}
+_KEYS = {"name", "parameter", "coarse", "resolution", "min_rate", "study", "design", "terrain",
+         "controller", "episode", "physics", "randomize"}
+# Design keys whose study unit is SI, so a fine pass can list designs by their stored values.
+_SI_DESIGN = {"n_modules", "link_length", "wheel_radius", "track_width", "total_mass",
+              "joint_stall_torque", "wheel_stall_torque", "friction", "body_height"}
+
+
+@dataclasses.dataclass(frozen=True)
+class Metric:
+    name: str
+    parameter: str  # terrain key swept ("rise" sets every riser of a staircase)
+    lo: float
+    hi: float
+    step: float
+    resolution: float
+    min_rate: float
+    tables: dict[str, dict[str, Any]]  # the study's tables, without the swept parameter
+
+    @property
+    def unit(self) -> str:
+        return METRICS[self.name][0]
+
+    @property
+    def kind(self) -> str:
+        return METRICS[self.name][1]
+
+
+def _err(file: str, key: str, message: str) -> StudyError:
+    return StudyError(file, "metric", key, message)
+
+
+def load_envelopes(path: str | os.PathLike) -> tuple[str, list[Metric]]:
+    file = str(path)
+    try:
+        raw = tomllib.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise StudyError(file, None, None, str(e)) from None
+    name = raw.get("envelope", {}).get("name", Path(path).stem)
+    metrics = []
+    for k, m in enumerate(raw.get("metric", [])):
+        where = f"metric[{k}]"
+        unknown = set(m) - _KEYS
+        if unknown:
+            raise _err(file, f"{where}.{sorted(unknown)[0]}", f"unknown key; known: {sorted(_KEYS)}")
+        if m.get("name") not in METRICS:
+            raise _err(file, f"{where}.name", f"one of {sorted(METRICS)}, got {m.get('name')!r}")
+        tables = {t: dict(m.get(t, {})) for t in ("study", "design", "terrain", "controller",
+                                                   "episode", "physics", "randomize")}
+        tables["study"].setdefault("name", f"{name}-{m['name']}")
+        lo = hi = step = 0.0
+        if METRICS[m["name"]][1] != "speed":
+            coarse = m.get("coarse")
+            if not isinstance(coarse, dict) or set(coarse) != {"min", "max", "step"}:
+                raise _err(file, f"{where}.coarse", "needs { min, max, step }")
+            lo, hi, step = (float(coarse[x]) for x in ("min", "max", "step"))
+            if not (0 < step and lo < hi):
+                raise _err(file, f"{where}.coarse", "needs min < max and step > 0")
+        res = float(m.get("resolution", step))
+        if step and not 0 < res <= step:
+            raise _err(file, f"{where}.resolution", "must lie in (0, coarse step]")
+        metric = Metric(m["name"], m.get("parameter", ""), lo, hi, step, res,
+                        float(m.get("min_rate", 0.5)), tables)
+        _study(metric, _grid(lo, hi, step) if step else None, file)  # validate before running
+        metrics.append(metric)
+    if not metrics:
+        raise StudyError(file, "metric", None, "an envelope file needs at least one [[metric]]")
+    return name, metrics
+
+
+def _grid(lo: float, hi: float, step: float) -> list[float]:
+    n = int(math.floor((hi - lo) / step + 1e-9))
+    return [round(lo + i * step, 6) for i in range(n + 1)]
+
+
+def _study(metric: Metric, values: list[float] | None, file: str,
+           designs: list[dict] | None = None, tag: str = "coarse") -> Study:
+    tables = {t: dict(v) for t, v in metric.tables.items()}
+    tables["study"]["name"] = f"{tables['study']['name']}-{tag}"
+    if values is not None:
+        terrain = tables["terrain"]
+        if metric.parameter == "rise":  # every riser of the staircase, treads unchanged
+            n = len(terrain.get("rises", [0.0]))
+            terrain.pop("rises", None)
+            terrain["cases"] = [{"rises": [v] * n} for v in values]
+        else:
+            terrain[metric.parameter] = values
+    if designs is not None:
+        for key in designs[0]:
+            tables["design"].pop(key, None)
+        tables["design"]["cases"] = designs
+    tables = {t: v for t, v in tables.items() if v}
+    try:
+        return loads_study(dumps(tables), f"{file} [{metric.name}, {tag}]")
+    except StudyError as e:
+        raise StudyError(e.file, e.table, e.key, e.message) from None
+
+
+def _value_column(metric: Metric) -> str:
+    return "terrain.rises" if metric.parameter == "rise" else f"terrain.{metric.parameter}"
+
+
+def _design_keys(df: pd.DataFrame, metric: Metric) -> list[str]:
+    swept = [k for k in metric.tables["design"] if k != "cases" and not _fixed(metric, k)]
+    return [f"design.{k}" for k in swept]
+
+
+def _fixed(metric: Metric, key: str) -> bool:
+    return not isinstance(metric.tables["design"][key], (list, dict))
+
+
+def _param_values(df: pd.DataFrame, metric: Metric) -> pd.Series:
+    col = df[_value_column(metric)]
+    if metric.parameter == "rise":
+        return col.map(lambda s: float(json.loads(str(s).replace("(", "[").replace(")", "]"))[0]))
+    return col.astype(float)
+
+
+def boundaries(df: pd.DataFrame, metric: Metric) -> pd.DataFrame:
+    """One row per design: the boundary value, and the success-rate curve behind it."""
+    keys = _design_keys(df, metric)
+    frame = df.assign(_v=_param_values(df, metric) if metric.kind != "speed" else 0.0,
+                      _ok=(df["outcome"] == "success").astype(float))
+    out = []
+    for design, part in (frame.groupby(keys) if keys else [((), frame)]):
+        design = design if isinstance(design, tuple) else (design,)
+        rates = part.groupby("_v")["_ok"].mean().sort_index()
+        if metric.kind == "speed":
+            ok = part[part["outcome"] == "success"]
+            value = float((ok["progress"] / ok["time_to_success"]).mean()) if len(ok) else math.nan
+        else:
+            good = rates[rates >= metric.min_rate].index
+            value = float(good.max() if metric.kind == "max" else good.min()) if len(good) else math.nan
+        out.append({**dict(zip(keys, design)), "metric": metric.name, "value": value,
+                    "unit": metric.unit, "trials": int(part["trial"].nunique()),
+                    "episodes": len(part),
+                    "rates": json.dumps({f"{v:.4f}": round(r, 3) for v, r in rates.items()})})
+    return pd.DataFrame(out)
+
+
+RunFn = Callable[[Study, str], None]
+
+
+def run_envelopes(path: str, out_dir: str, run: RunFn) -> pd.DataFrame:
+    """Run every metric of an envelope file (coarse, then fine passes) into out_dir and
+    write out_dir/envelopes.csv. `run(study, folder)` runs one study (resumably)."""
+    _, metrics = load_envelopes(path)
+    results = []
+    for metric in metrics:
+        base = os.path.join(out_dir, metric.name)
+        values = _grid(metric.lo, metric.hi, metric.step) if metric.step else None
+        run(_study(metric, values, path), os.path.join(base, "coarse"))
+        frames = [load_results(os.path.join(base, "coarse"))]
+        if metric.kind in ("max", "min") and metric.resolution < metric.step:
+            coarse = boundaries(frames[0], metric)
+            keys = _design_keys(frames[0], metric)
+            for k, (b, part) in enumerate(coarse.groupby("value", dropna=False)):
+                if math.isnan(b):
+                    continue
+                edge = b + metric.step if metric.kind == "max" else b - metric.step
+                lo, hi = sorted((b, edge))
+                fine = [v for v in _grid(lo, hi, metric.resolution) if metric.lo <= v <= metric.hi
+                        and not any(abs(v - c) < 1e-9 for c in values)]
+                if not fine:
+                    continue
+                designs = [{c.split(".", 1)[1]: _plain(r[c]) for c in keys} for _, r in part.iterrows()]
+                if any(k_ not in _SI_DESIGN for d in designs for k_ in d):
+                    raise ValueError(f"{metric.name}: fine passes need SI design keys ({sorted(_SI_DESIGN)})")
+                study = _study(metric, fine, path, designs if keys else None, tag=f"fine{k}")
+                folder = os.path.join(base, f"fine{k}")
+                run(study, folder)
+                frames.append(load_results(folder))
+        results.append(boundaries(pd.concat(frames, ignore_index=True), metric))
+    table = pd.concat(results, ignore_index=True)
+    table.to_csv(os.path.join(out_dir, "envelopes.csv"), index=False)
+    return table
+
+
+def _plain(x: Any) -> Any:
+    return x.item() if isinstance(x, np.generic) else x

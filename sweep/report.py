@@ -1,0 +1,153 @@
+"""`sweep report OUT`: tables II and III against the paper, envelope plots and CSVs.
+
+Reads OUT/envelopes.csv (written by `sweep envelope`) and the paper's hardware figures
+(sweep/paper_figures.toml, a copy of the reference file), and writes into OUT:
+table2.md/.csv and table3.md/.csv (metric, paper, simulated, unit, diff_pct) when the
+envelopes hold their metrics, envelope plots against every design parameter that varies,
+success-rate curves, and a heat map when two design parameters vary.
+"""
+from __future__ import annotations
+
+import importlib.resources
+import json
+import math
+import os
+import tomllib
+
+import numpy as np
+import pandas as pd
+
+TABLE_II = ("propulsion_speed", "max_trench_width", "max_step_without_riser",
+            "max_step_with_riser", "min_l_path_width")
+TABLE_III = ("max_step_with_riser", "step_pct_of_length", "max_stair_deg")
+DESIGN_DEFAULTS = {"link_length": 0.0905, "wheel_radius": 0.05, "joint_stall_torque": 8.4,
+                   "wheel_stall_torque": 2.5}
+
+
+def paper_figures() -> dict:
+    text = importlib.resources.files("sweep").joinpath("paper_figures.toml").read_text()
+    return tomllib.loads(text)
+
+
+def _nominal(env: pd.DataFrame) -> pd.DataFrame:
+    """The envelope rows of the Table I design (or the only design)."""
+    rows = env.copy()
+    for key, value in DESIGN_DEFAULTS.items():
+        col = f"design.{key}"
+        if col in rows and rows[col].notna().any():
+            rows = rows[(rows[col].isna()) | (np.isclose(rows[col].astype(float), value))]
+    return rows
+
+
+def _row(metric: str, paper: float, sim: float, unit: str) -> dict:
+    diff = 100.0 * (sim - paper) / paper if paper and math.isfinite(sim) else math.nan
+    return {"metric": metric, "paper": paper, "simulated": sim, "unit": unit, "diff_pct": diff}
+
+
+def tables(env: pd.DataFrame, robot_length: float = 1.729) -> tuple[pd.DataFrame, pd.DataFrame]:
+    fig = paper_figures()
+    nominal = _nominal(env).groupby("metric")["value"].first()
+    t2 = pd.DataFrame([_row(m, fig["table_ii_mobility"][m], float(nominal.get(m, math.nan)),
+                            "m/s" if m == "propulsion_speed" else "m")
+                       for m in TABLE_II if m in nominal])
+    paper3 = fig["table_iii_comparison"]["t2_snake_3"]
+    step = float(nominal.get("max_step_with_riser", math.nan))
+    rise = float(nominal.get("max_stair_rise", math.nan))
+    tread = paper3[5]
+    rows3 = []
+    if "max_step_with_riser" in nominal:
+        rows3 += [_row("max_step_with_riser", paper3[1], step, "m"),
+                  _row("step_pct_of_length", paper3[2], 100.0 * step / robot_length, "%")]
+    if "max_stair_rise" in nominal:
+        rows3.append(_row("max_stair_deg", paper3[3], math.degrees(math.atan2(rise, tread)), "deg"))
+    return t2, pd.DataFrame(rows3)
+
+
+def _markdown(df: pd.DataFrame, title: str, note: str) -> str:
+    lines = [f"# {title}", "", note, "", "| metric | paper | simulated | unit | diff % |",
+             "| --- | ---: | ---: | --- | ---: |"]
+    for r in df.itertuples():
+        lines.append(f"| {r.metric} | {r.paper:.3g} | {r.simulated:.3g} | {r.unit} | "
+                     f"{r.diff_pct:+.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def _others_markdown() -> str:
+    fig = paper_figures()["table_iii_comparison"]
+    lines = ["", "Other robots (paper Table III, for context):", "",
+             "| robot | length [m] | max step with riser [m] | % of length | max stair [deg] |",
+             "| --- | ---: | ---: | ---: | ---: |"]
+    for name, v in fig.items():
+        if name != "t2_snake_3":
+            lines.append(f"| {name} | {v[0]:.3f} | {v[1]:.3f} | {v[2]:.0f} | "
+                         f"{'–' if math.isnan(v[3]) else f'{v[3]:.0f}'} |")
+    return "\n".join(lines) + "\n"
+
+
+def plots(env: pd.DataFrame, out_dir: str) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    design_cols = [c for c in env.columns if c.startswith("design.") and env[c].nunique() > 1]
+    for metric, part in env.groupby("metric"):
+        for col in design_cols:
+            key = col.split(".", 1)[1]
+            fig, ax = plt.subplots(figsize=(5, 3.5))
+            series = part.groupby(col)["value"].mean().sort_index()
+            ax.plot(series.index, series.values, "o-", label="simulated")
+            if key in DESIGN_DEFAULTS:
+                ax.axvline(DESIGN_DEFAULTS[key], color="grey", ls="--", label="T2 Snake-3 (Table I)")
+            ax.set_xlabel(key)
+            ax.set_ylabel(f"{metric} [{part['unit'].iloc[0]}]")
+            ax.legend()
+            fig.tight_layout()
+            path = os.path.join(out_dir, f"{metric}_vs_{key}.png")
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            written.append(path)
+        fig, ax = plt.subplots(figsize=(5, 3.5))
+        for _, r in part.head(8).iterrows():
+            rates = json.loads(r["rates"])
+            xs = sorted(float(x) for x in rates)
+            ax.plot(xs, [rates[f"{x:.4f}"] for x in xs], ".-", alpha=0.7)
+        ax.set_xlabel("swept terrain parameter")
+        ax.set_ylabel("success rate")
+        ax.set_title(metric)
+        fig.tight_layout()
+        path = os.path.join(out_dir, f"{metric}_success_rate.png")
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+        if len(design_cols) == 2:
+            grid = part.pivot_table(index=design_cols[0], columns=design_cols[1], values="value")
+            fig, ax = plt.subplots(figsize=(5, 4))
+            im = ax.imshow(grid.values, origin="lower", aspect="auto")
+            ax.set_xticks(range(len(grid.columns)), [f"{c:.3g}" for c in grid.columns])
+            ax.set_yticks(range(len(grid.index)), [f"{c:.3g}" for c in grid.index])
+            ax.set_xlabel(design_cols[1])
+            ax.set_ylabel(design_cols[0])
+            fig.colorbar(im, label=metric)
+            fig.tight_layout()
+            path = os.path.join(out_dir, f"{metric}_heatmap.png")
+            fig.savefig(path, dpi=110)
+            plt.close(fig)
+            written.append(path)
+    return written
+
+
+def write_report(out_dir: str, provenance: str = "") -> list[str]:
+    env = pd.read_csv(os.path.join(out_dir, "envelopes.csv"))
+    written = plots(env, out_dir)
+    t2, t3 = tables(env)
+    note = provenance or "Simulated with snakesweep; paper values from Tanaka et al. (hardware)."
+    for name, df, title, extra in (("table2", t2, "Table II: basic mobility", ""),
+                                   ("table3", t3, "Table III: step climbing", _others_markdown())):
+        if len(df):
+            df.to_csv(os.path.join(out_dir, f"{name}.csv"), index=False)
+            with open(os.path.join(out_dir, f"{name}.md"), "w") as f:
+                f.write(_markdown(df, title, note) + extra)
+            written += [os.path.join(out_dir, f"{name}.csv"), os.path.join(out_dir, f"{name}.md")]
+    return written
