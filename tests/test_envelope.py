@@ -1,0 +1,86 @@
+"""Envelope boundaries from success rates, envelope-file validation, and the report."""
+from __future__ import annotations
+
+import json
+
+import pandas as pd
+import pytest
+
+from sweep.envelope import Metric, boundaries, load_envelopes
+from sweep.report import tables, write_report
+from sweep.study import StudyError
+
+
+def _metric(name="max_step_with_riser", kind_param="height"):
+    return Metric(name, kind_param, 0.3, 1.0, 0.1, 0.02, 0.5,
+                  {"design": {"link_length": [0.08, 0.1]}, "terrain": {}, "study": {},
+                   "controller": {}, "episode": {}, "physics": {}, "randomize": {}})
+
+
+def _rows(pattern):
+    rows = []
+    for l, outcomes in pattern.items():
+        for h, per_trial in outcomes.items():
+            for trial, ok in enumerate(per_trial):
+                rows.append({"design.link_length": l, "terrain.height": h, "trial": trial,
+                             "outcome": "success" if ok else "stuck", "progress": 1.0,
+                             "time_to_success": 10.0})
+    return pd.DataFrame(rows)
+
+
+def test_boundary_is_the_largest_value_climbed_by_at_least_half_the_trials():
+    df = _rows({0.08: {0.3: [1, 1], 0.4: [1, 0], 0.5: [0, 0]},
+                0.10: {0.3: [1, 1], 0.4: [1, 1], 0.5: [1, 1], 0.6: [0, 1], 0.7: [0, 0]}})
+    b = boundaries(df, _metric()).set_index("design.link_length")
+    assert b.loc[0.08, "value"] == pytest.approx(0.4)
+    assert b.loc[0.10, "value"] == pytest.approx(0.6)
+    rates = json.loads(b.loc[0.10, "rates"])
+    assert rates["0.6000"] == 0.5 and rates["0.7000"] == 0.0
+
+
+def test_min_boundary_and_none_climbed():
+    m = _metric("min_l_path_width", "width")
+    df = _rows({0.08: {0.2: [0, 0], 0.25: [1, 1], 0.3: [1, 1]}, 0.10: {0.2: [0, 0]}})
+    df = df.rename(columns={"terrain.height": "terrain.width"})
+    b = boundaries(df, m).set_index("design.link_length")
+    assert b.loc[0.08, "value"] == pytest.approx(0.25)
+    assert pd.isna(b.loc[0.10, "value"])
+
+
+def test_envelope_file_errors_name_the_metric_key(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[[metric]]\nname = "max_trench_width"\nparameter = "width"\n'
+                   'coarse = { min = 0.8, max = 0.3, step = 0.05 }\n'
+                   '[metric.terrain]\nfamily = "trench"\n[metric.controller]\nkind = "ftl"\n'
+                   'operator = "straight"\n')
+    with pytest.raises(StudyError, match=r"metric\[0\]\.coarse"):
+        load_envelopes(bad)
+    bad.write_text('[[metric]]\nname = "max_jump"\n')
+    with pytest.raises(StudyError, match="max_jump"):
+        load_envelopes(bad)
+
+
+def test_shipped_envelope_files_validate():
+    for path in ("studies/table2.toml", "studies/table3.toml"):
+        _, metrics = load_envelopes(path)
+        assert metrics
+
+
+def test_report_tables_compare_with_the_paper(tmp_path):
+    env = pd.DataFrame([
+        {"metric": "propulsion_speed", "value": 0.275, "unit": "m/s", "rates": "{}"},
+        {"metric": "max_step_with_riser", "value": 0.927, "unit": "m", "rates": '{"0.9000": 1.0}'},
+        {"metric": "max_stair_rise", "value": 0.25, "unit": "m", "rates": "{}"},
+    ])
+    t2, t3 = tables(env)
+    speed = t2.set_index("metric").loc["propulsion_speed"]
+    assert speed["paper"] == 0.25 and speed["diff_pct"] == pytest.approx(10.0)
+    t3 = t3.set_index("metric")
+    assert t3.loc["step_pct_of_length", "simulated"] == pytest.approx(100 * 0.927 / 1.729)
+    assert t3.loc["max_stair_deg", "simulated"] == pytest.approx(45.0)
+    env.to_csv(tmp_path / "envelopes.csv", index=False)
+    written = write_report(str(tmp_path), "test run")
+    csv = pd.read_csv(tmp_path / "table2.csv")
+    assert list(csv.columns) == ["metric", "paper", "simulated", "unit", "diff_pct"]
+    assert "Soryu" in (tmp_path / "table3.md").read_text() or "soryu_v" in (tmp_path / "table3.md").read_text()
+    assert any(p.endswith("_success_rate.png") for p in written)
