@@ -32,11 +32,13 @@ def check_placement(design: RobotDesign, terrain: Terrain) -> None:
         require(d >= 2 * design.wheel_radius, f"treads[{j}]" if terrain.family == "stairs"
                 else "top_length", f"{d:.3f} m is shorter than a wheel diameter "
                 f"({2 * design.wheel_radius:.3f} m): no wheel can stand on it")
-    if terrain.family == "stairs":
-        need = design.length + 0.05
-        require(terrain.params["landing"] >= need, "landing",
-                f"the top landing ({terrain.params['landing']:.2f} m) must hold the whole "
-                f"robot ({need:.2f} m)")
+    need = design.length + 0.05
+    for family, key in (("stairs", "landing"), ("step", "top_length"), ("trench", "landing"),
+                        ("pipe", "length")):
+        if terrain.family == family:
+            value = terrain.params[key]
+            require(value >= need, key, f"{value:.2f} m must hold the whole robot ({need:.2f} m): "
+                    f"success needs every axle on it")
     if terrain.clear_length:
         need = design.n_modules * design.module_length + design.wheel_radius
         field = "leg1" if terrain.family == "l_corridor" else "landing"

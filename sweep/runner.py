@@ -38,10 +38,22 @@ def rows(chunk: Chunk, metrics: Metrics) -> pd.DataFrame:
                                ("controller", ep.instance.controller)):
             for k, v in values.items():
                 table[f"{prefix}.{k}"].append(str(v) if isinstance(v, (list, tuple)) else v)
+        table["predicted_feasible"].append(_predicted(ep))
         table["friction_scale"].append(ep.friction_scale)
         table["sensor_noise"].append(ep.sensor_noise)
         table["start_yaw"].append(ep.start_yaw)
     return pd.DataFrame({**table, **out})
+
+
+def _predicted(ep: Episode) -> object:
+    """Eq. (11) feasibility for staircases (None for other terrains)."""
+    if ep.instance.terrain.get("family") != "stairs":
+        return None
+    from models.robot.design import RobotDesign
+    from models.terrain.families import build_terrain
+    from sweep.shift_params import predicted_feasible
+
+    return predicted_feasible(RobotDesign(**ep.instance.design), build_terrain(**ep.instance.terrain))
 
 
 class MjxRunner:

@@ -61,7 +61,9 @@ def test_envelope_file_errors_name_the_metric_key(tmp_path):
 
 
 def test_shipped_envelope_files_validate():
-    for path in ("studies/table2.toml", "studies/table3.toml"):
+    for path in ("studies/table2.toml", "studies/table3.toml", "studies/envelope_module_length.toml",
+                 "studies/envelope_wheel_radius.toml", "studies/envelope_torque.toml",
+                 "studies/design_space.toml"):
         _, metrics = load_envelopes(path)
         assert metrics
 

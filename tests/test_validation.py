@@ -70,6 +70,7 @@ def test_invalid_terrain_is_rejected_naming_the_field(family, params, field):
     ("stairs", {"rises": (0.2, 0.2), "treads": (0.08,)}, "treads[0]"),  # < wheel diameter
     ("stairs", {"landing": 1.0}, "landing"),  # the robot does not fit on the top
     ("stairs", {"direction": "down", "landing": 1.2}, "landing"),  # nor behind the start
+    ("step", {"top_length": 1.0}, "top_length"),  # the goal cannot hold the robot
     ("l_corridor", {"leg1": 1.2}, "leg1"),
 ])
 def test_terrain_the_robot_cannot_be_placed_on_is_rejected(family, params, field):
