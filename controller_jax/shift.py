@@ -5,6 +5,8 @@
 FORMING (head slot only) -> WAITING -> SHIFTING -> WAITING at i+1 -> ... -> IDLE past the
 tail. The wheels drive at the operator's speed, at Delta_L / t_psi (eq. 12) while any
 slot shifts, and stop while the descending head folds down. Yaw joints stay at zero.
+While the last part climbed holds modules 2-3 and a next riser exists, the head module is
+raised to the vertical (shift_machine.head_raise), so short treads hold the head.
 """
 from __future__ import annotations
 
@@ -69,6 +71,7 @@ class ShiftState:
     reason: jax.Array  # int: RUNNING or why the climb ended (shift_machine codes)
     n_shifts: jax.Array  # int: shifts completed
     v: jax.Array  # commanded forward speed [m/s]
+    head_up: jax.Array  # raise of the head module towards the next riser, 0..1
 
 
 def n_slots(n_modules: int) -> int:
@@ -83,7 +86,7 @@ def init_state(params: ShiftParams, obs: Observation) -> ShiftState:
     return ShiftState(zi, zi, jnp.zeros(K, f.dtype), jnp.zeros(K, f.dtype),
                       jnp.zeros(K, f.dtype), jnp.zeros(n + 1, jnp.int32),
                       jnp.zeros(n + 1, jnp.int32), jnp.int32(0), so.init_operator(f.dtype),
-                      f, jnp.asarray(obs.t, f.dtype), f, jnp.int32(sm.RUNNING), jnp.int32(0), f)
+                      f, jnp.asarray(obs.t, f.dtype), f, jnp.int32(sm.RUNNING), jnp.int32(0), f, f)
 
 
 def _wheels(p: ShiftParams, st: ShiftState, obs: Observation, theta):
@@ -175,7 +178,12 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
     # Pitch targets from every slot (eqs. 6-10, App. A), never beyond the limit.
     tt = jnp.clip((t - t0) / p.t_psi, 0.0, 1.0)
     ang, exact = sm.slot_angles(L, h, ph, tt, p.down, g.pitch_limit)
-    psi = jnp.clip(sm.compose_pitch(n, i, ang), -g.pitch_limit, g.pitch_limit)
+    # Head raised towards the next riser while the last part holds modules 2-3 (III-A, Fig. 4).
+    next_stage = jnp.where(p.sensed, ~op.no_stage, stage < p.n_stages) & ~p.down & running
+    head_up = sm.head_raise(i, ph, tt, st.head_up, next_stage, p.dt / p.t_psi)
+    raise_psi = 0.5 * jnp.pi * sm.cam(head_up)
+    psi = sm.compose_pitch(n, i, ang).at[0].add(raise_psi)
+    psi = jnp.clip(psi, -g.pitch_limit, g.pitch_limit)
 
     # Speed: operator's v, eq. (12) while shifting, zero while the descending head folds.
     shifting = ph == sm.SHIFTING
@@ -208,5 +216,6 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
                    relax_pitch=jnp.zeros(n - 1, bool),
                    wheel_speed=jnp.full((n + 1, 2), v, psi.dtype))
     new_state = ShiftState(i, ph, t0, h, dl, on_count, off_count, stage, op, st.s + v * p.dt,
-                           t_event, sat_t, reason, st.n_shifts + jnp.sum(shifted), v)
+                           t_event, sat_t, reason, st.n_shifts + jnp.sum(shifted), v,
+                           head_up)
     return new_state, ctrl

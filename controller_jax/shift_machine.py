@@ -130,3 +130,25 @@ def a_wheel_on(slot_i, on_db, tilt, z, h, r, margin):
     steep = jnp.abs(jnp.cos(tilt[a])) < 0.5
     fk = (jnp.abs(z[b] - z[a] - h) < margin) & on_db[b]
     return jnp.where(steep, fk, on_db[a])
+
+
+def head_raise(slot_i, phase, t_tilde, raise_prev, next_stage, step):
+    """Raise of the head module (0..1; the angle is cam(w) pi/2 at pitch joint 1).
+
+    While the part of the riser the head has just climbed waits or shifts at i = 2, module 1
+    (its module i-1) lies on that tread ahead of wheel a = axle 1; on a tread shorter than
+    2L + w + r over two steps the head meets the next riser before wheel b of that part is
+    on its tread, and the pushed head lifts wheel a (deadlock). The operator raises the head
+    towards the next riser (Fig. 4, third command): module 1 pitches up about axle 1 to the
+    vertical, which keeps a, b and d_c (III-A: the shape outside a and b is free) and takes
+    L of tread less. It ramps up over t_psi once the part is at i = 2 and a next stage
+    exists, and folds back along the cam while the new head part forms (so the sum of the
+    two is smooth); no next stage or no part at i = 2: it ramps down.
+    """
+    at2 = jnp.any(((phase == WAITING) | (phase == SHIFTING)) & (slot_i == 2))
+    head = (phase != IDLE) & (slot_i == 1)
+    forming = (phase == FORMING) & (slot_i == 1)
+    target = jnp.where(at2 & next_stage & ~jnp.any(head), 1.0, 0.0)
+    w = raise_prev + jnp.clip(target - raise_prev, -step, step)
+    fold = jnp.min(jnp.where(forming, 1.0 - jnp.clip(t_tilde, 0.0, 1.0), 1.0))
+    return jnp.where(jnp.any(forming), jnp.minimum(raise_prev, fold), w)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import json
 import os
 import sys
@@ -38,6 +39,9 @@ def bench_native(study, n: int, threads: int) -> dict:
 
     specs, controller = _specs(study, n)
     group = build_group(specs, controller, study.duration, study.control_dt)
+    # Compile the jitted controller tick first (one tick), so the timed run is the run alone.
+    run_group(dataclasses.replace(group, program=dataclasses.replace(group.program, n_ticks=1)),
+              nthread=threads)
     start = time.perf_counter()
     metrics = run_group(group, nthread=threads)
     wall = time.perf_counter() - start
@@ -48,41 +52,37 @@ def bench_native(study, n: int, threads: int) -> dict:
 
 
 def bench_mjx(study, n: int) -> dict:
-    from sweep.mjx_rollout import sharded_rollout
-    from sweep.model_stack import stack_models
-    from sweep.episode import tick
-    from sweep.mjx_rollout import readout
     from mujoco import mjx
+
+    from sweep.episode import begin, tick
+    from sweep.model_stack import stack_models
+    from sweep.mjx_rollout import batch_rollout, readout, shard
 
     specs, controller = _specs(study, n)
     group = build_group(specs, controller, study.duration, study.control_dt)
     model, axes = stack_models([s.model for s in group.scenes])
-    run = sharded_rollout(group.program, group.substeps, axes)
-    start = time.perf_counter()  # the first call compiles
-    metrics = run(model, group.params)
-    jax.block_until_ready(metrics)
-    first = time.perf_counter() - start
+    model, params = shard(model, axes, group.params)
+    start = time.perf_counter()  # compile ahead of time, so the timed run is the run alone
+    run = batch_rollout(group.program, group.substeps, axes).lower(model, params).compile()
+    compile_s = time.perf_counter() - start
     start = time.perf_counter()
-    metrics = run(model, group.params)
-    jax.block_until_ready(metrics)
+    metrics = jax.block_until_ready(run(model, params))
     wall = time.perf_counter() - start
     steps = n * group.program.n_ticks * group.substeps
     stats = jax.local_devices()[0].memory_stats() or {}
     # The controller + metrics share of a tick: the same vmapped tick alone, on real readouts.
-    data = jax.vmap(lambda m: mjx.forward(m, mjx.make_data(m)), in_axes=(axes,))(model)
-    from sweep.episode import begin
-    import functools
-    carry = jax.jit(jax.vmap(functools.partial(begin, group.program)))(group.params,
-                                                                        jax.vmap(readout)(data))
-    tick_fn = jax.jit(jax.vmap(functools.partial(tick, group.program), in_axes=(0, 0, 0, None)))
+    data = jax.jit(jax.vmap(lambda m: mjx.forward(m, mjx.make_data(m)), in_axes=(axes,),
+                            axis_size=n))(model)
     r = jax.vmap(readout)(data)
-    jax.block_until_ready(tick_fn(group.params, carry, r, False))
+    carry = jax.jit(jax.vmap(functools.partial(begin, group.program)))(params, r)
+    tick_fn = jax.jit(jax.vmap(functools.partial(tick, group.program), in_axes=(0, 0, 0, None)))
+    jax.block_until_ready(tick_fn(params, carry, r, False))
     t0 = time.perf_counter()
     for _ in range(20):
-        out = tick_fn(group.params, carry, r, False)
+        out = tick_fn(params, carry, r, False)
     jax.block_until_ready(out)
     tick_s = (time.perf_counter() - t0) / 20
-    return {"backend": "mjx", "batch": n, "wall_s": wall, "compile_s": first - wall,
+    return {"backend": "mjx", "batch": n, "wall_s": wall, "compile_s": compile_s,
             "episodes_per_s": n / wall, "steps_per_s": steps / wall,
             "peak_bytes_per_episode": stats.get("peak_bytes_in_use", 0) / n,
             "controller_share": tick_s / (wall / group.program.n_ticks),
@@ -149,11 +149,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--threads", type=int, default=os.cpu_count())
     p.add_argument("--json", help="append each row as a JSON line to this file")
     p.add_argument("--physics-batches", default="", help="time bare mjx.step at these batches")
+    p.add_argument("--physics-steps", type=int, default=200, help="steps of the bare-step timing")
     p.add_argument("--duration", type=float, help="override the study's episode duration [s]")
+    p.add_argument("--iterations", type=int, help="override the solver (and line search) iterations")
     args = p.parse_args(argv)
     study = load_study(args.study)
     if args.duration:
         study = dataclasses.replace(study, duration=args.duration)
+    if args.iterations:
+        study = dataclasses.replace(study, physics=dataclasses.replace(
+            study.physics, iterations=args.iterations, ls_iterations=args.iterations))
     rows = []
 
     def emit(row):
@@ -163,11 +168,11 @@ def main(argv: list[str] | None = None) -> int:
             with open(args.json, "a") as f:
                 f.write(json.dumps(row) + "\n")
 
-    for n in [int(x) for x in args.physics_batches.split(",") if x]:
-        emit(bench_physics(study, n))
+    for n in [int(x) for x in args.physics_batches.split(",") if x and int(x) > 0]:
+        emit(bench_physics(study, n, args.physics_steps))
     if args.native_batch:
         emit(bench_native(study, args.native_batch, args.threads))
-    for n in [int(x) for x in args.mjx_batches.split(",") if x]:
+    for n in [int(x) for x in args.mjx_batches.split(",") if x and int(x) > 0]:
         emit(bench_mjx(study, n))
     print(table(rows))
     return 0

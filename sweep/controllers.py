@@ -102,6 +102,7 @@ def ftl_params(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any],
 
 def controller_for(kind: str, design: RobotDesign, terrain: Terrain, cfg: dict[str, Any],
                    control_dt: float) -> tuple[ControllerDef, Any]:
+    cfg = {k: v for k, v in cfg.items() if k != "kind"}  # the study's [controller] table
     if kind == "ftl":
         return FTL, ftl_params(design, terrain, cfg, control_dt)
     if kind == "shift":

@@ -151,6 +151,18 @@ def _param_values(df: pd.DataFrame, metric: Metric) -> pd.Series:
     return col.astype(float)
 
 
+def _contiguous(rates: pd.Series, metric: Metric) -> float:
+    """The boundary with every easier value tested also at >= min_rate: where success
+    rates are not monotone (one lucky climb above a failed height) this is the
+    conservative reading, `value` the optimistic one."""
+    value = math.nan
+    for v, r in (rates.items() if metric.kind == "max" else reversed(list(rates.items()))):
+        if r < metric.min_rate:
+            break
+        value = float(v)
+    return value
+
+
 def boundaries(df: pd.DataFrame, metric: Metric) -> pd.DataFrame:
     """One row per design: the boundary value, and the success-rate curve behind it."""
     keys = _design_keys(df, metric)
@@ -166,7 +178,9 @@ def boundaries(df: pd.DataFrame, metric: Metric) -> pd.DataFrame:
         else:
             good = rates[rates >= metric.min_rate].index
             value = float(good.max() if metric.kind == "max" else good.min()) if len(good) else math.nan
+        contiguous = _contiguous(rates, metric) if metric.kind != "speed" else value
         out.append({**dict(zip(keys, design)), "metric": metric.name, "value": value,
+                    "contiguous": contiguous,
                     "unit": metric.unit, "trials": int(part["trial"].nunique()),
                     "episodes": len(part),
                     "rates": json.dumps({f"{v:.4f}": round(r, 3) for v, r in rates.items()})})
@@ -189,26 +203,39 @@ def run_envelopes(path: str, out_dir: str, run: RunFn) -> pd.DataFrame:
         if metric.kind in ("max", "min") and metric.resolution < metric.step:
             coarse = boundaries(frames[0], metric)
             keys = _design_keys(frames[0], metric)
-            for k, (b, part) in enumerate(coarse.groupby("value", dropna=False)):
-                if math.isnan(b):
-                    continue
-                edge = b + metric.step if metric.kind == "max" else b - metric.step
-                lo, hi = sorted((b, edge))
-                fine = [v for v in _grid(lo, hi, metric.resolution) if metric.lo <= v <= metric.hi
-                        and not any(abs(v - c) < 1e-9 for c in values)]
-                if not fine:
-                    continue
-                designs = [{c.split(".", 1)[1]: _plain(r[c]) for c in keys} for _, r in part.iterrows()]
-                if any(k_ not in _SI_DESIGN for d in designs for k_ in d):
-                    raise ValueError(f"{metric.name}: fine passes need SI design keys ({sorted(_SI_DESIGN)})")
-                study = _study(metric, fine, path, designs if keys else None, tag=f"fine{k}")
-                folder = os.path.join(base, f"fine{k}")
-                run(study, folder)
-                frames.append(load_results(folder))
+            # Refine above the optimistic boundary (folders fine{k}) and, where the success
+            # rates are not monotone, above the contiguous one too (fine-c{k}).
+            for column, tag in (("value", "fine"), ("contiguous", "fine-c")):
+                groups = coarse.groupby(column, dropna=False)
+                for k, (b, part) in enumerate(groups):
+                    if math.isnan(b):
+                        continue
+                    if column == "contiguous":
+                        part = part[part["contiguous"] != part["value"]]
+                        if part.empty:
+                            continue
+                    frames += _refine(metric, path, base, values, keys, b, part, f"{tag}{k}", run)
         results.append(boundaries(pd.concat(frames, ignore_index=True), metric))
     table = pd.concat(results, ignore_index=True)
     table.to_csv(os.path.join(out_dir, "envelopes.csv"), index=False)
     return table
+
+
+def _refine(metric: Metric, path: str, base: str, values: list[float], keys: list[str],
+            b: float, part: pd.DataFrame, tag: str, run: RunFn) -> list[pd.DataFrame]:
+    """Run the values between coarse boundary b and the next coarse value, at resolution."""
+    edge = b + metric.step if metric.kind == "max" else b - metric.step
+    lo, hi = sorted((b, edge))
+    fine = [v for v in _grid(lo, hi, metric.resolution) if metric.lo <= v <= metric.hi
+            and not any(abs(v - c) < 1e-9 for c in values)]
+    if not fine:
+        return []
+    designs = [{c.split(".", 1)[1]: _plain(r[c]) for c in keys} for _, r in part.iterrows()]
+    if any(k_ not in _SI_DESIGN for d in designs for k_ in d):
+        raise ValueError(f"{metric.name}: fine passes need SI design keys ({sorted(_SI_DESIGN)})")
+    folder = os.path.join(base, tag)
+    run(_study(metric, fine, path, designs if keys else None, tag=tag), folder)
+    return [load_results(folder)]
 
 
 def _plain(x: Any) -> Any:

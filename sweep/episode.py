@@ -40,6 +40,14 @@ class Program:
     control_dt: float
     n_ticks: int
 
+    def key(self) -> tuple:
+        """Equal for programs whose `begin` and `tick` trace to the same computation (a jit
+        cache key; n_ticks only bounds the loop around them)."""
+        arrays = tuple((f.name, getattr(self.layout, f.name).tobytes())
+                       for f in dataclasses.fields(self.layout)
+                       if isinstance(getattr(self.layout, f.name), np.ndarray))
+        return (self.controller.name, self.layout.n_modules, arrays, self.nu, self.control_dt)
+
 
 @pytree_dataclass
 class EpisodeParams:

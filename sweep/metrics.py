@@ -1,7 +1,9 @@
 """Per-episode outcome and metrics, accumulated tick by tick on device.
 
 The outcome is decided once and then frozen: later ticks of an ended episode are masked.
-Order of precedence at a tick: diverged (a NaN or an exploding state is never a success),
+Order of precedence at a tick: diverged (a NaN or an exploding state is never a success;
+nor is a clock that did not advance: native MuJoCo resets a simulation whose
+accelerations blew up, which would otherwise read as a robot standing still),
 fell, success, then the no-progress verdicts (torque_saturated, joint_limit, stuck), and
 at the end of the episode timeout.
 """
@@ -77,6 +79,7 @@ class Metrics:
     slip_ticks: jax.Array
     start_progress: jax.Array  # the tail's path distance at the start
     prev_axle_pos: jax.Array  # (n+1, 3)
+    t_last: jax.Array  # the sim time at the previous tick (-inf before the first)
 
 
 def path_distance(path: jax.Array, xy: jax.Array) -> jax.Array:
@@ -101,7 +104,7 @@ def init_metrics(terrain: TerrainData, axle_pos: jax.Array) -> Metrics:
         progress=zero, t_progress=zero, progress_mark=zero, peak_joint_torque=zero,
         peak_wheel_torque=zero, saturated_time=zero, limit_time=zero, energy=zero,
         slip_sum=zero, slip_ticks=zero, start_progress=start.astype(f),
-        prev_axle_pos=axle_pos.astype(f))
+        prev_axle_pos=axle_pos.astype(f), t_last=jnp.full((), -jnp.inf, f))
 
 
 @pytree_dataclass
@@ -131,7 +134,9 @@ def update_metrics(m: Metrics, terrain: TerrainData, lim: Limits, tp: TickPhysic
     """Advance the metrics by one tick; an episode that has ended keeps its metrics."""
     running = m.outcome == Outcome.RUNNING
     finite = jnp.all(jnp.isfinite(tp.qpos)) & jnp.all(jnp.isfinite(tp.qvel))
-    diverged = ~finite | (jnp.max(jnp.abs(jnp.where(finite, tp.body_qvel, 0.0))) > MAX_SPEED)
+    reset = (tp.t - m.t_last) < 0.5 * tp.dt  # time went back or stood still: a reset
+    diverged = (~finite | reset
+                | (jnp.max(jnp.abs(jnp.where(finite, tp.body_qvel, 0.0))) > MAX_SPEED))
     fell = jnp.any(tp.axle_pos[:, 2] < terrain.fall_z)
     inside = (tp.axle_pos >= terrain.goal_lo) & (tp.axle_pos <= terrain.goal_hi)
     success = jnp.all(inside)
@@ -192,6 +197,7 @@ def update_metrics(m: Metrics, terrain: TerrainData, lim: Limits, tp: TickPhysic
         slip_ticks=keep(m.slip_ticks, m.slip_ticks + (clean & (n_counted > 0))),
         start_progress=m.start_progress,
         prev_axle_pos=keep(m.prev_axle_pos, jnp.where(clean, tp.axle_pos, m.prev_axle_pos)),
+        t_last=keep(m.t_last, tp.t),
     )
 
 

@@ -55,22 +55,28 @@ def batch_rollout(program: Program, substeps: int, model_axes: mjx.Model):
     return jax.jit(jax.vmap(fn, in_axes=(model_axes, 0)))
 
 
-def sharded_rollout(program: Program, substeps: int, model_axes: mjx.Model,
-                    devices: list | None = None):
-    """`batch_rollout` with the episode axis split over `devices` (all local ones by default).
+def shard(model: mjx.Model, model_axes: mjx.Model, params: EpisodeParams,
+          devices: list | None = None) -> tuple[mjx.Model, EpisodeParams]:
+    """Place the batched leaves split over `devices` (all local ones by default) along the
+    episode axis and the shared leaves replicated; jit then partitions the rollout to match.
 
     The batch size must be a multiple of the device count (the chunker pads to it).
     """
-    devices = devices or jax.local_devices()
-    mesh = Mesh(np.asarray(devices), ("episodes",))
+    mesh = Mesh(np.asarray(devices or jax.local_devices()), ("episodes",))
     batched = NamedSharding(mesh, PartitionSpec("episodes"))
     shared = NamedSharding(mesh, PartitionSpec())
+    model = jax.tree.map(lambda x, a: jax.device_put(x, shared if a is None else batched),
+                         model, model_axes, is_leaf=lambda x: x is None)
+    params = jax.tree.map(lambda x: jax.device_put(x, batched), params)
+    return model, params
+
+
+def sharded_rollout(program: Program, substeps: int, model_axes: mjx.Model,
+                    devices: list | None = None):
+    """`batch_rollout` with the episode axis split over `devices` (see `shard`)."""
     run = batch_rollout(program, substeps, model_axes)
 
     def place(model: mjx.Model, params: EpisodeParams):
-        model = jax.tree.map(lambda x, a: jax.device_put(x, shared if a is None else batched),
-                             model, model_axes, is_leaf=lambda x: x is None)
-        params = jax.tree.map(lambda x: jax.device_put(x, batched), params)
-        return run(model, params)
+        return run(*shard(model, model_axes, params, devices))
 
     return place

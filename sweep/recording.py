@@ -22,8 +22,9 @@ from mujoco.batch import Batch
 from scipy.spatial.transform import Rotation
 
 from sweep.build import Group
-from sweep.episode import Program, begin, tick
+from sweep.episode import Program
 from sweep.metrics import Outcome
+from sweep import native_batch
 from sweep.native_batch import _FIELDS
 from sweep.observe import Readout, joint_efforts, observe, wheel_efforts
 
@@ -82,8 +83,7 @@ def record_episode(group: Group) -> Trace:
         v["site_xpos"] = v["site_xpos"].reshape(1, -1, 3)
         return Readout(**v)
 
-    begin_fn = jax.jit(jax.vmap(functools.partial(begin, program)))
-    tick_fn = jax.jit(jax.vmap(functools.partial(tick, program), in_axes=(0, 0, 0, None)))
+    begin_fn, tick_fn = native_batch.compiled(program)
     probe_fn = jax.jit(jax.vmap(functools.partial(_probe, program)))
     rows: list[dict] = []
 

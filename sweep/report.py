@@ -39,16 +39,20 @@ def _nominal(env: pd.DataFrame) -> pd.DataFrame:
     return rows
 
 
-def _row(metric: str, paper: float, sim: float, unit: str) -> dict:
+def _row(metric: str, paper: float, sim: float, unit: str, contiguous: float = math.nan) -> dict:
     diff = 100.0 * (sim - paper) / paper if paper and math.isfinite(sim) else math.nan
-    return {"metric": metric, "paper": paper, "simulated": sim, "unit": unit, "diff_pct": diff}
+    return {"metric": metric, "paper": paper, "simulated": sim, "contiguous": contiguous,
+            "unit": unit, "diff_pct": diff}
 
 
 def tables(env: pd.DataFrame, robot_length: float = 1.729) -> tuple[pd.DataFrame, pd.DataFrame]:
     fig = paper_figures()
     nominal = _nominal(env).groupby("metric")["value"].first()
+    contiguous = (_nominal(env).groupby("metric")["contiguous"].first()
+                  if "contiguous" in env.columns else nominal)
     t2 = pd.DataFrame([_row(m, fig["table_ii_mobility"][m], float(nominal.get(m, math.nan)),
-                            "m/s" if m == "propulsion_speed" else "m")
+                            "m/s" if m == "propulsion_speed" else "m",
+                            float(contiguous.get(m, math.nan)))
                        for m in TABLE_II if m in nominal])
     paper3 = fig["table_iii_comparison"]["t2_snake_3"]
     step = float(nominal.get("max_step_with_riser", math.nan))
@@ -56,7 +60,8 @@ def tables(env: pd.DataFrame, robot_length: float = 1.729) -> tuple[pd.DataFrame
     tread = paper3[5]
     rows3 = []
     if "max_step_with_riser" in nominal:
-        rows3 += [_row("max_step_with_riser", paper3[1], step, "m"),
+        rows3 += [_row("max_step_with_riser", paper3[1], step, "m",
+                       float(contiguous.get("max_step_with_riser", math.nan))),
                   _row("step_pct_of_length", paper3[2], 100.0 * step / robot_length, "%")]
     if "max_stair_rise" in nominal:
         rows3.append(_row("max_stair_deg", paper3[3], math.degrees(math.atan2(rise, tread)), "deg"))
@@ -64,11 +69,16 @@ def tables(env: pd.DataFrame, robot_length: float = 1.729) -> tuple[pd.DataFrame
 
 
 def _markdown(df: pd.DataFrame, title: str, note: str) -> str:
-    lines = [f"# {title}", "", note, "", "| metric | paper | simulated | unit | diff % |",
-             "| --- | ---: | ---: | --- | ---: |"]
+    lines = [f"# {title}", "", note, "", "| metric | paper | simulated | contiguous | unit | diff % |",
+             "| --- | ---: | ---: | ---: | --- | ---: |"]
     for r in df.itertuples():
-        lines.append(f"| {r.metric} | {r.paper:.3g} | {r.simulated:.3g} | {r.unit} | "
+        cont = "" if math.isnan(r.contiguous) else f"{r.contiguous:.3g}"
+        lines.append(f"| {r.metric} | {r.paper:.3g} | {r.simulated:.3g} | {cont} | {r.unit} | "
                      f"{r.diff_pct:+.1f} |")
+    lines += ["", "simulated: the hardest value climbed in at least half of the randomised "
+              "trials; contiguous: the hardest value with every easier value tested also "
+              "climbed in at least half (they differ where success is not monotone); "
+              "diff %: simulated against the paper."]
     return "\n".join(lines) + "\n"
 
 

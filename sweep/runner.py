@@ -7,6 +7,8 @@ on a backend, summarised into rows and stored; finished chunks are skipped on re
 from __future__ import annotations
 
 import collections
+import dataclasses
+import sys
 import time
 from typing import Callable, Iterable
 
@@ -88,10 +90,60 @@ def device_name(backend: str) -> str:
     return f"{devs[0].device_kind} x{len(devs)}"
 
 
+def out_of_memory(e: BaseException) -> bool:
+    """An allocation failure on the device (XLA's RESOURCE_EXHAUSTED) or on the host."""
+    return isinstance(e, MemoryError) or (isinstance(e, jax.errors.JaxRuntimeError)
+                                          and "RESOURCE_EXHAUSTED" in str(e))
+
+
+class ChunkRunner:
+    """Builds and runs chunks on one backend. A chunk that does not fit the device is run
+    as halves (recursively, down to one episode), and the size that fitted is remembered
+    for the chunks after it; the chunk ids (and so the stored rows) do not change."""
+
+    def __init__(self, study: Study, backend: str, pad: int,
+                 log: Callable[[str], None] | None = None) -> None:
+        self.study, self.backend, self.pad = study, backend, pad
+        self.log = log or (lambda msg: print(msg, file=sys.stderr))
+        self.fits: int | None = None  # the largest piece known to fit, once one did not
+        self._mjx = MjxRunner() if backend == "mjx" else None
+
+    def _run(self, chunk: Chunk, pad: int) -> Metrics:
+        group = build_chunk(self.study, chunk, pad_to=pad)
+        if self.backend == "mujoco":
+            from sweep.native_batch import run_group
+            return run_group(group)
+        return self._mjx(group, (chunk.group, pad))
+
+    def __call__(self, chunk: Chunk) -> Metrics:
+        n = len(chunk.episodes)
+        if self.fits is None or n <= self.fits:
+            try:
+                return self._run(chunk, self.pad if self.fits is None else self._padded(self.fits))
+            except Exception as e:  # noqa: BLE001 - only allocation failures are handled
+                if not out_of_memory(e) or n == 1:
+                    raise
+                self.fits = (n + 1) // 2
+                self.log(f"chunk {chunk.chunk_id}: {n} episodes do not fit the device "
+                         f"({type(e).__name__}); running it in pieces of {self.fits}")
+        pieces = [dataclasses.replace(chunk, episodes=chunk.episodes[i:i + self.fits])
+                  for i in range(0, n, self.fits)]
+        parts = [(self(p), len(p.episodes)) for p in pieces]
+        return jax.tree.map(lambda *xs: np.concatenate([np.asarray(x)[:k] for x, (_, k)
+                                                        in zip(xs, parts)]),
+                            *[m for m, _ in parts])
+
+    def _padded(self, size: int) -> int:
+        if self.backend != "mjx":
+            return 0
+        return size + (-size) % max(1, jax.local_device_count())
+
+
 def run_study(study: Study, out_dir: str, backend: str = "mjx", resume: bool = False,
               force: bool = False, limit: int | None = None, chunk_size: int | None = None,
               progress: Callable[[int], None] | None = None,
-              episodes: Iterable[Episode] | None = None) -> dict:
+              episodes: Iterable[Episode] | None = None,
+              log: Callable[[str], None] | None = None) -> dict:
     """Run (or resume) a validated study into out_dir; returns a summary dict."""
     from sweep.study import episodes as study_episodes
 
@@ -101,8 +153,8 @@ def run_study(study: Study, out_dir: str, backend: str = "mjx", resume: bool = F
     size = chunk_size or default_chunk_size(backend)
     store = open_store(out_dir, study, backend, device_name(backend), size, resume, force)
     chunks = plan_chunks(eps, size)
-    mjx_runner = MjxRunner() if backend == "mjx" else None
     pad = size + (-size) % max(1, jax.local_device_count()) if backend == "mjx" else 0
+    runner = ChunkRunner(study, backend, pad, log)
     start = time.perf_counter()
     ran = 0
     for chunk in chunks:
@@ -110,13 +162,7 @@ def run_study(study: Study, out_dir: str, backend: str = "mjx", resume: bool = F
             if progress:
                 progress(len(chunk.episodes))
             continue
-        group = build_chunk(study, chunk, pad_to=pad)
-        if backend == "mujoco":
-            from sweep.native_batch import run_group
-            metrics = run_group(group)
-        else:
-            metrics = mjx_runner(group, (chunk.group, pad))
-        store.write_chunk(chunk.chunk_id, rows(chunk, metrics))
+        store.write_chunk(chunk.chunk_id, rows(chunk, runner(chunk)))
         ran += len(chunk.episodes)
         if progress:
             progress(len(chunk.episodes))

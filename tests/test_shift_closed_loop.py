@@ -26,10 +26,14 @@ CASES = {
     "c_steep": (stairs((0.35,) * 3, (0.25,) * 2), 60.0),
     "d_ten": (stairs((0.185,) * 10, (0.255,) * 9), 260.0),
     "x_short_tread": (stairs((0.25, 0.25), (0.22,)), 80.0),
+    # eq. (11) holds (L + Delta_a = 0.231 m), but d_1 + d_2 = 0.50 < 2L + w + r = 0.59 m:
+    # without the head raise the head meets riser 3 before wheel b of riser 2's part (i = 2)
+    # is on tread 1 (deadlock, STUCK at ~45 s).
+    "e_tread25": (stairs((0.20,) * 3, (0.25,) * 2), 90.0),
 }
 
 
-GROUPS = (("a_up", "b_down", "c_steep"), ("d_ten",), ("x_short_tread",))  # one topology each
+GROUPS = (("a_up", "b_down", "c_steep", "e_tread25"), ("d_ten",), ("x_short_tread",))  # one topology each
 
 
 @functools.lru_cache(maxsize=None)
@@ -61,6 +65,12 @@ def test_fig9a_up(mode):
     assert outcome("a_up", mode)[0] == Outcome.SUCCESS
 
 
+def test_short_treads_up_given():
+    terrain, _ = CASES["e_tread25"]
+    assert predicted_feasible(DESIGN, terrain)
+    assert outcome("e_tread25", "given")[0] == Outcome.SUCCESS
+
+
 @pytest.mark.parametrize("mode", ["given", "sensed"])
 @pytest.mark.xfail(strict=True, reason=DOWN)
 def test_fig9b_down(mode):
@@ -73,14 +83,13 @@ def test_fig9c_steep(mode):
     assert outcome("c_steep", mode)[0] == Outcome.SUCCESS
 
 
-TEN = ("controller: with 0.255 m treads (1.4 L) the head reaches riser 3 while the part of "
-       "riser 2 still holds modules 2-3; the head slot may only form once modules 1-2 are free, "
-       "so the dummy wheels push up riser 3, lift axle 1 (wheel a) and the start condition "
-       "never holds (deadlock). The paper's App. A head-forward motion is not implemented")
+# With 0.255 m treads (1.4 L) the head used to reach riser 3 while the part of riser 2 still
+# held modules 2-3 and deadlock there (no head slot until modules 1-2 are free, the pushed
+# head lifted wheel a); the head raise (shift_machine.head_raise) clears it.
+TEN_SENSED = "controller: sensed mode still fails on ten steps (not diagnosed; see SENSED)"
 
 
-@pytest.mark.parametrize("mode", ["given", "sensed"])
-@pytest.mark.xfail(strict=True, reason=TEN)
+@pytest.mark.parametrize("mode", ["given", pytest.param("sensed", marks=pytest.mark.xfail(strict=True, reason=TEN_SENSED))])
 def test_fig9d_ten_steps(mode):
     result, t, _ = outcome("d_ten", mode)
     print(f"Fig. 9(d) {mode}: {result.name} in {t:.1f} s (hardware: 205 s)")

@@ -150,3 +150,26 @@ def test_eq_11_prediction():
     assert predicted_feasible(DESIGN, stairs((0.185,) * 10, (0.255,) * 9))
     assert not predicted_feasible(DESIGN, stairs((0.25, 0.25), (0.22,)))  # tread < L + Delta_a
     assert not predicted_feasible(DESIGN, stairs((0.35,) * 3, (0.25,) * 2))  # h > h_max 0.347
+
+
+def _raise(slot_i, phase, tt, prev, next_stage, step=0.5):
+    K = len(slot_i)
+    return float(sm.head_raise(jnp.asarray(slot_i, jnp.int32), jnp.asarray(phase, jnp.int32),
+                               jnp.full(K, tt, jnp.float32), jnp.float32(prev),
+                               jnp.asarray(next_stage), jnp.float32(step)))
+
+
+def test_head_raise_while_the_last_part_holds_modules_2_3():
+    W, S, F, I = sm.WAITING, sm.SHIFTING, sm.FORMING, sm.IDLE
+    # Part at i = 2 and a next riser: ramps up by `step` per tick, to 1.
+    assert _raise([2, 5, 0], [W, W, I], 0.0, 0.0, True) == 0.5
+    assert _raise([2, 5, 0], [S, W, I], 0.0, 0.5, True) == 1.0
+    assert _raise([2, 5, 0], [W, W, I], 0.0, 1.0, True) == 1.0
+    # No next riser, or the part is the head slot itself (its wheel a is the head): none.
+    assert _raise([2, 5, 0], [W, W, I], 0.0, 0.0, False) == 0.0
+    assert _raise([1, 4, 0], [W, W, I], 0.0, 0.0, True) == 0.0
+    assert _raise([3, 6, 0], [W, W, I], 0.0, 1.0, True) == 0.5  # part gone, no head slot: down
+    # The new head part forms: the raise folds back along 1 - t~ (cam(1 - t~) = 1 - cam(t~)).
+    assert abs(_raise([3, 1, 0], [W, F, I], 0.25, 1.0, True) - 0.75) < 1e-6
+    assert _raise([3, 1, 0], [W, F, I], 0.25, 0.0, True) == 0.0  # formed from flat: stays flat
+    assert _raise([3, 1, 0], [W, F, I], 1.0, 1.0, True) == 0.0
