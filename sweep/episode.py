@@ -93,6 +93,8 @@ def tick(program: Program, p: EpisodeParams, carry: EpisodeCarry, r: Readout,
     pos, fwd = _axles(program, r)
     yaw_tau, pitch_tau = joint_efforts(lay, p.inst, r)
     joint_dof = np.concatenate([lay.dof_yaw, lay.dof_pitch])
+    state, control = program.controller.step(p.controller, carry.controller, obs)
+    ctrl = ctrl_vector(lay, p.wheel_radius, control, program.nu, xp=jnp)
     tp = TickPhysics(
         t=r.time, dt=jnp.asarray(program.control_dt, jnp.float32), axle_pos=pos,
         qpos=r.qpos, qvel=r.qvel, body_qvel=r.qvel[np.concatenate([np.arange(6), joint_dof])],
@@ -101,10 +103,10 @@ def tick(program: Program, p: EpisodeParams, carry: EpisodeCarry, r: Readout,
         wheel_torque=wheel_efforts(lay, p.inst, r), wheel_speed=r.qvel[lay.dof_wheel],
         wheel_axle=jnp.asarray(lay.wheel_axle), wheel_radius=p.wheel_radius,
         on_ground=(obs.bottom_range >= 0) & (obs.bottom_range < p.ground_threshold),
-        heading=fwd)
+        heading=fwd,
+        # A controller that outputs NaN has failed (diverged), whatever the state looks like.
+        ctrl_finite=jnp.all(jnp.isfinite(ctrl)))
     metrics = update_metrics(carry.metrics, p.terrain, p.limits, tp, is_last)
-    state, control = program.controller.step(p.controller, carry.controller, obs)
-    ctrl = ctrl_vector(lay, p.wheel_radius, control, program.nu, xp=jnp)
-    # Sanitise: a diverged state must not feed NaNs back into the simulator's inputs.
+    # NaNs must not reach the simulator (native MuJoCo would zero them with a warning).
     ctrl = jnp.where(jnp.isfinite(ctrl), ctrl, 0.0)
     return EpisodeCarry(state, metrics, key), ctrl

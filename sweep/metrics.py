@@ -127,6 +127,7 @@ class TickPhysics:
     wheel_radius: jax.Array
     on_ground: jax.Array  # (n+1,) bool, from the bottom sensors
     heading: jax.Array  # (n+1, 2) unit forward direction of each axle in the xy plane
+    ctrl_finite: jax.Array  # bool: the controller's output at this tick is finite
 
 
 def update_metrics(m: Metrics, terrain: TerrainData, lim: Limits, tp: TickPhysics,
@@ -135,7 +136,7 @@ def update_metrics(m: Metrics, terrain: TerrainData, lim: Limits, tp: TickPhysic
     running = m.outcome == Outcome.RUNNING
     finite = jnp.all(jnp.isfinite(tp.qpos)) & jnp.all(jnp.isfinite(tp.qvel))
     reset = (tp.t - m.t_last) < 0.5 * tp.dt  # time went back or stood still: a reset
-    diverged = (~finite | reset
+    diverged = (~finite | reset | ~tp.ctrl_finite
                 | (jnp.max(jnp.abs(jnp.where(finite, tp.body_qvel, 0.0))) > MAX_SPEED))
     fell = jnp.any(tp.axle_pos[:, 2] < terrain.fall_z)
     inside = (tp.axle_pos >= terrain.goal_lo) & (tp.axle_pos <= terrain.goal_hi)

@@ -30,8 +30,8 @@ def readout(d: mjx.Data) -> Readout:
 
 def episode(program: Program, substeps: int, m: mjx.Model, p: EpisodeParams) -> Metrics:
     """One episode from the model's initial state; returns its final metrics."""
-    d = mjx.forward(m, mjx.make_data(m))
-    carry = begin(program, p, readout(d))
+    d0 = mjx.forward(m, mjx.make_data(m))
+    carry = begin(program, p, readout(d0))
 
     def running(state):
         i, c, _ = state
@@ -40,11 +40,15 @@ def episode(program: Program, substeps: int, m: mjx.Model, p: EpisodeParams) -> 
     def control_tick(state):
         i, c, d = state
         c, ctrl = tick(program, p, c, readout(d), jnp.asarray(False))
-        d = d.replace(ctrl=ctrl)
+        # A diverged episode's outcome is frozen; its NaN state would keep the solver at its
+        # iteration cap, and under vmap every batch mate waits for it: restart it from d0.
+        diverged = c.metrics.outcome == Outcome.DIVERGED
+        d = jax.tree.map(lambda a, b: jnp.where(diverged, a, b), d0, d)
+        d = d.replace(ctrl=jnp.where(diverged, d0.ctrl, ctrl))
         d = jax.lax.fori_loop(0, substeps, lambda _, x: mjx.step(m, x), d)
         return i + 1, c, d
 
-    _, carry, d = jax.lax.while_loop(running, control_tick, (jnp.int32(0), carry, d))
+    _, carry, d = jax.lax.while_loop(running, control_tick, (jnp.int32(0), carry, d0))
     carry, _ = tick(program, p, carry, readout(d), jnp.asarray(True))
     return carry.metrics
 

@@ -10,7 +10,7 @@ import collections
 import dataclasses
 import sys
 import time
-from typing import Callable, Iterable
+from typing import Callable, Iterable, Iterator
 
 import jax
 import numpy as np
@@ -102,8 +102,8 @@ class ChunkRunner:
     for the chunks after it; the chunk ids (and so the stored rows) do not change."""
 
     def __init__(self, study: Study, backend: str, pad: int,
-                 log: Callable[[str], None] | None = None) -> None:
-        self.study, self.backend, self.pad = study, backend, pad
+                 log: Callable[[str], None] | None = None, nthread: int = 0) -> None:
+        self.study, self.backend, self.pad, self.nthread = study, backend, pad, nthread
         self.log = log or (lambda msg: print(msg, file=sys.stderr))
         self.fits: int | None = None  # the largest piece known to fit, once one did not
         self._mjx = MjxRunner() if backend == "mjx" else None
@@ -112,7 +112,7 @@ class ChunkRunner:
         group = build_chunk(self.study, chunk, pad_to=pad)
         if self.backend == "mujoco":
             from sweep.native_batch import run_group
-            return run_group(group)
+            return run_group(group, nthread=self.nthread)
         return self._mjx(group, (chunk.group, pad))
 
     def __call__(self, chunk: Chunk) -> Metrics:
@@ -139,34 +139,51 @@ class ChunkRunner:
         return size + (-size) % max(1, jax.local_device_count())
 
 
+Execute = Callable[..., Iterator[tuple[Chunk, pd.DataFrame]]]
+
+
+def execute_local(study: Study, chunks: list[Chunk], backend: str, pad: int,
+                  log: Callable[[str], None] | None = None) -> Iterator[tuple[Chunk, pd.DataFrame]]:
+    """Run chunks one after the other in this process, yielding each one's rows."""
+    runner = ChunkRunner(study, backend, pad, log)
+    for chunk in chunks:
+        yield chunk, rows(chunk, runner(chunk))
+
+
 def run_study(study: Study, out_dir: str, backend: str = "mjx", resume: bool = False,
               force: bool = False, limit: int | None = None, chunk_size: int | None = None,
               progress: Callable[[int], None] | None = None,
               episodes: Iterable[Episode] | None = None,
-              log: Callable[[str], None] | None = None) -> dict:
-    """Run (or resume) a validated study into out_dir; returns a summary dict."""
+              log: Callable[[str], None] | None = None,
+              execute: Execute | None = None, device: str | None = None) -> dict:
+    """Run (or resume) a validated study into out_dir; returns a summary dict.
+
+    `execute(study, chunks, backend, pad)` runs the chunks still to do and yields
+    (chunk, rows) in any order (default: here, in order; sweep.cluster: on Ray); the
+    rows are stored here as they arrive, so every executor resumes the same way."""
     from sweep.study import episodes as study_episodes
 
     eps = list(episodes if episodes is not None else study_episodes(study))
     if limit is not None:
         eps = eps[:limit]
     size = chunk_size or default_chunk_size(backend)
-    store = open_store(out_dir, study, backend, device_name(backend), size, resume, force)
+    device = device or device_name(backend)
+    store = open_store(out_dir, study, backend, device, size, resume, force)
     chunks = plan_chunks(eps, size)
     pad = size + (-size) % max(1, jax.local_device_count()) if backend == "mjx" else 0
-    runner = ChunkRunner(study, backend, pad, log)
+    todo = [c for c in chunks if c.chunk_id not in store.done]
+    if progress:
+        progress(sum(len(c.episodes) for c in chunks) - sum(len(c.episodes) for c in todo))
     start = time.perf_counter()
     ran = 0
-    for chunk in chunks:
-        if chunk.chunk_id in store.done:
+    if todo:
+        stream = (execute or execute_local)(study, todo, backend, pad, log=log)
+        for chunk, frame in stream:
+            store.write_chunk(chunk.chunk_id, frame)
+            ran += len(chunk.episodes)
             if progress:
                 progress(len(chunk.episodes))
-            continue
-        store.write_chunk(chunk.chunk_id, rows(chunk, runner(chunk)))
-        ran += len(chunk.episodes)
-        if progress:
-            progress(len(chunk.episodes))
     results = store.results()
     return {"episodes": len(results), "ran": ran, "wall_s": time.perf_counter() - start,
             "outcomes": results["outcome"].value_counts().to_dict() if len(results) else {},
-            "device": device_name(backend), "out": str(out_dir)}
+            "device": device, "out": str(out_dir)}

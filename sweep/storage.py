@@ -266,6 +266,8 @@ def _resume(out: Path, new: dict) -> Store:
         if not (out / entry["file"]).is_file():
             raise StorageError(f"{out}: chunk file {entry['file']} listed in the manifest is "
                                f"missing; --force to start over")
+    for stale in out.glob(".*.tmp-*"):  # left by a process killed mid-write: never data
+        stale.unlink(missing_ok=True)
     # Cut a torn last line so the next append starts on a line of its own, and note who
     # resumed (versions and device may differ from the header's).
     with open(out / MANIFEST, "r+b") as f:

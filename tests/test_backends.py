@@ -82,13 +82,13 @@ def both_backends():
     group = build_chunk(study, chunk)
     native = run_group(group)
     model, axes = stack_models([s.model for s in group.scenes])
-    on_mjx = jax.tree.map(np.asarray, batch_rollout(group.program, group.substeps, axes)(
-        model, group.params))
-    return chunk, native, on_mjx
+    run = batch_rollout(group.program, group.substeps, axes)
+    on_mjx = jax.tree.map(np.asarray, run(model, group.params))
+    return chunk, native, on_mjx, (run, model, axes, group.params)
 
 
 def test_backends_agree_on_outcome(both_backends):
-    chunk, native, on_mjx = both_backends
+    chunk, native, on_mjx, _ = both_backends
     agree = native.outcome == on_mjx.outcome
     for k in np.flatnonzero(~agree):
         ep = chunk.episodes[k]
@@ -99,6 +99,22 @@ def test_backends_agree_on_outcome(both_backends):
 
 
 def test_backends_agree_on_progress(both_backends):
-    _, native, on_mjx = both_backends
+    _, native, on_mjx, _ = both_backends
     close = np.abs(native.progress - on_mjx.progress) < 0.1
     assert close.sum() >= 28
+
+
+def test_a_nan_instance_is_diverged_on_mjx_and_leaves_its_batch_mates_alone(both_backends):
+    from sweep.metrics import Outcome
+
+    _, _, on_mjx, (run, model, axes, params) = both_backends
+    # A NaN speed command for episode 5: its controller outputs NaN (diverged at once).
+    v = np.array(params.controller.program.v)
+    v[5] = np.nan
+    program = params.controller.program.replace(v=v)
+    poisoned = params.replace(controller=params.controller.replace(program=program))
+    got = jax.tree.map(np.asarray, run(model, poisoned))
+    assert got.outcome[5] == Outcome.DIVERGED
+    others = np.arange(32) != 5
+    for name in ("outcome", "t_end", "progress", "energy", "peak_joint_torque"):
+        np.testing.assert_array_equal(getattr(got, name)[others], getattr(on_mjx, name)[others])

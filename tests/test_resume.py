@@ -11,6 +11,7 @@ import time
 from pathlib import Path
 
 import pandas as pd
+import pytest
 
 from sweep.storage import load_results
 
@@ -58,13 +59,20 @@ def _chunks_done(out: Path) -> int:
     return sum(1 for line in lines if line.strip().startswith("{") and '"chunk"' in line)
 
 
-def test_kill_then_resume_equals_an_uninterrupted_run(tmp_path):
-    study = tmp_path / "study.toml"
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    """The study file and the rows of an uninterrupted run, sorted by episode id."""
+    tmp = tmp_path_factory.mktemp("reference")
+    study = tmp / "study.toml"
     study.write_text(STUDY)
-    reference = tmp_path / "reference"
-    assert _run(study, reference).wait(timeout=600) == 0
-    expected = load_results(reference).sort_values("episode_id").reset_index(drop=True)
+    assert _run(study, tmp / "out").wait(timeout=600) == 0
+    expected = load_results(tmp / "out").sort_values("episode_id").reset_index(drop=True)
     assert len(expected) == 12
+    return study, expected
+
+
+def test_kill_then_resume_equals_an_uninterrupted_run(tmp_path, uninterrupted):
+    study, expected = uninterrupted
 
     out = tmp_path / "killed"
     proc = _run(study, out)
@@ -82,3 +90,91 @@ def test_kill_then_resume_equals_an_uninterrupted_run(tmp_path):
     pd.testing.assert_frame_equal(got, expected)
     header = json.loads((out / "manifest.jsonl").read_text().splitlines()[0])
     assert header["study_name"] == "kill_test"
+
+
+# Kills at chosen moments: the driver patches one storage step of the CLI run so that, at its
+# k-th call, it writes a torn piece of the file and SIGKILLs its own process.
+DRIVER = r'''
+import json, os, signal, sys
+from pathlib import Path
+from sweep import storage
+
+mode, at = sys.argv[1], int(sys.argv[2])
+calls = {"n": 0}
+
+def die():
+    os.kill(os.getpid(), signal.SIGKILL)
+
+if mode == "parquet":  # mid-write of a chunk file (its temp file is left torn)
+    real = storage._atomic_write
+    def patched(path, write):
+        if path.suffix == ".parquet":
+            calls["n"] += 1
+            if calls["n"] == at:
+                import io
+                buf = io.BytesIO(); write(buf); data = buf.getvalue()
+                path.with_name(f".{path.name}.tmp-{os.getpid()}").write_bytes(data[:len(data) // 2])
+                path.with_name(path.name).write_bytes(data[:len(data) // 3])  # even a torn final file
+                die()
+        return real(path, write)
+    storage._atomic_write = patched
+elif mode == "manifest":  # mid-append of a chunk's manifest line
+    real = storage._append_line
+    def patched(path, entry):
+        calls["n"] += 1
+        if calls["n"] == at:
+            line = json.dumps(entry, sort_keys=True).encode()
+            with open(path, "ab") as f:
+                f.write(line[:len(line) // 2])
+            die()
+        return real(path, entry)
+    storage._append_line = patched
+elif mode == "header":  # before the header is in place: the folder holds no manifest yet
+    real = storage._atomic_write
+    def patched(path, write):
+        if path.name == storage.MANIFEST:
+            path.with_name(f".{path.name}.tmp-{os.getpid()}").write_bytes(b'{"kind": "hea')
+            die()
+        return real(path, write)
+    storage._atomic_write = patched
+
+from sweep.cli import main
+sys.exit(main(sys.argv[3:]))
+'''
+
+
+@pytest.mark.parametrize("mode,at", [("header", 1), ("parquet", 1), ("parquet", 3),
+                                     ("manifest", 2), ("manifest", 5)])
+def test_kill_while_writing_then_resume_equals_an_uninterrupted_run(tmp_path, mode, at,
+                                                                   uninterrupted):
+    study, expected = uninterrupted
+    driver = tmp_path / "driver.py"
+    driver.write_text(DRIVER)
+    out = tmp_path / "killed"
+    args = ["run", str(study), "--out", str(out), "--backend", "mujoco", "--chunk-size", "2"]
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    killed = subprocess.run([sys.executable, str(driver), mode, str(at), *args], env=env,
+                            capture_output=True, timeout=600)
+    assert killed.returncode == -signal.SIGKILL, killed.stderr.decode()[-2000:]
+    # A folder without a manifest (killed before its header) is started afresh with --resume.
+    resumed = subprocess.run([sys.executable, "-m", "sweep.cli", *args, "--resume"], env=env,
+                             capture_output=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr.decode()[-2000:]
+    got = load_results(out).sort_values("episode_id").reset_index(drop=True)
+    pd.testing.assert_frame_equal(got, expected)
+    assert not list(out.glob(".*.tmp-*"))  # the torn temp files were cleared
+
+
+@pytest.mark.parametrize("delay", [0.5, 3.0])
+def test_kill_at_a_random_moment_then_resume(tmp_path, delay, uninterrupted):
+    """SIGKILL after a fixed delay: early (imports, model compile) or mid-run."""
+    study, expected = uninterrupted
+    out = tmp_path / "killed"
+    proc = _run(study, out)
+    time.sleep(delay)
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert _run(study, out, "--resume").wait(timeout=600) == 0
+    got = load_results(out).sort_values("episode_id").reset_index(drop=True)
+    pd.testing.assert_frame_equal(got, expected)
