@@ -78,3 +78,37 @@ def test_console_script_entry_point_runs():
     result = subprocess.run([sys.executable, "-m", "sweep.cli", "--help"], capture_output=True,
                             text=True, check=True)
     assert "validate" in result.stdout and "run" in result.stdout
+
+
+SHIFT = """
+[study]
+name = "cli_shift"
+seed = 1
+sampling = "grid"
+trials = 1
+
+[terrain]
+family = "stairs"
+rises = [0.25, 0.25, 0.22]
+treads = [0.30, 0.27]
+
+[controller]
+kind = "shift"
+operator = ["given", "sensed"]
+speed = 0.1
+
+[episode]
+duration = 1.0
+control_dt = 0.02
+"""
+
+
+def test_shift_study_runs_through_the_engine(tmp_path):
+    # The [controller] table (kind included) reaches the shift controller's parameters.
+    out = tmp_path / "out"
+    assert main(["run", str(_write(tmp_path, SHIFT)), "--out", str(out), "--backend", "mujoco"]) == 0
+    df = load_results(out)
+    assert sorted(df["controller.operator"]) == ["given", "sensed"]
+    assert set(df["controller.kind"]) == {"shift"}
+    assert df["predicted_feasible"].tolist() == [True, True]
+    assert set(df["outcome"]) == {"timeout"}  # 1 s is far too short to climb

@@ -38,6 +38,18 @@ def test_boundary_is_the_largest_value_climbed_by_at_least_half_the_trials():
     assert rates["0.6000"] == 0.5 and rates["0.7000"] == 0.0
 
 
+def test_contiguous_boundary_stops_at_the_first_failed_value():
+    # 0.8 failed, one of two trials at 0.9 climbed: optimistic 0.9, contiguous 0.7.
+    df = _rows({0.08: {0.6: [1, 1], 0.7: [1, 1], 0.8: [0, 0], 0.9: [1, 0], 1.0: [0, 0]}})
+    b = boundaries(df, _metric()).iloc[0]
+    assert b["value"] == pytest.approx(0.9)
+    assert b["contiguous"] == pytest.approx(0.7)
+    m = _metric("min_l_path_width", "width")
+    df = _rows({0.08: {0.2: [1, 1], 0.25: [0, 0], 0.3: [1, 1], 0.35: [1, 1]}})
+    b = boundaries(df.rename(columns={"terrain.height": "terrain.width"}), m).iloc[0]
+    assert b["value"] == pytest.approx(0.2) and b["contiguous"] == pytest.approx(0.3)
+
+
 def test_min_boundary_and_none_climbed():
     m = _metric("min_l_path_width", "width")
     df = _rows({0.08: {0.2: [0, 0], 0.25: [1, 1], 0.3: [1, 1]}, 0.10: {0.2: [0, 0]}})
@@ -83,6 +95,6 @@ def test_report_tables_compare_with_the_paper(tmp_path):
     env.to_csv(tmp_path / "envelopes.csv", index=False)
     written = write_report(str(tmp_path), "test run")
     csv = pd.read_csv(tmp_path / "table2.csv")
-    assert list(csv.columns) == ["metric", "paper", "simulated", "unit", "diff_pct"]
+    assert list(csv.columns) == ["metric", "paper", "simulated", "contiguous", "unit", "diff_pct"]
     assert "Soryu" in (tmp_path / "table3.md").read_text() or "soryu_v" in (tmp_path / "table3.md").read_text()
     assert any(p.endswith("_success_rate.png") for p in written)
