@@ -1,7 +1,7 @@
 """The `sweep` command line: validate and run studies.
 
     sweep run [STUDY] [--out DIR] [--backend mjx|mujoco] [--resume | --force] [--limit N]
-              [--seed S] [--chunk-size N]
+              [--seed S] [--chunk-size N] [--cluster ray [--address ADDR]]
     sweep validate STUDY
     sweep envelope FILE [--out DIR] [--backend mjx|mujoco]
     sweep report OUT
@@ -42,6 +42,14 @@ def _validate(args: argparse.Namespace) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     study = _load(args.study, args.seed)  # validation first: a bad study touches nothing
+    execute = device = None
+    if args.cluster == "ray":  # Ray starts before this process uses JAX
+        from sweep.cluster import Cluster, executor, resolve
+
+        cluster, args.backend, device = resolve(
+            Cluster(args.address, args.gpus_per_task, args.cpus_per_task), args.backend)
+        execute = executor(cluster)
+    args.backend = args.backend or "mjx"
     if args.backend == "mujoco":
         os.environ.setdefault("JAX_PLATFORMS", "cpu")
     from tqdm import tqdm
@@ -55,7 +63,8 @@ def _run(args: argparse.Namespace) -> int:
     with tqdm(total=total, unit="ep", desc=study.name, file=sys.stderr,
               disable=not sys.stderr.isatty() and not args.progress) as bar:
         result = run_study(study, out, backend=args.backend, resume=args.resume, force=args.force,
-                           limit=args.limit, chunk_size=args.chunk_size, progress=bar.update)
+                           limit=args.limit, chunk_size=args.chunk_size, progress=bar.update,
+                           execute=execute, device=device)
     outcomes = ", ".join(f"{k} {v}" for k, v in sorted(result["outcomes"].items()))
     print(f"{result['episodes']} episodes ({result['ran']} run now) in {result['wall_s']:.1f} s "
           f"on {result['device']}: {outcomes}; results in {result['out']}")
@@ -96,7 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     run = sub.add_parser("run", help="run (or resume) a study")
     run.add_argument("study", nargs="?", help="study TOML file (default: the embedded smoke study)")
     run.add_argument("--out", help="output folder (default: results/runs/<study name>)")
-    run.add_argument("--backend", choices=("mjx", "mujoco"), default="mjx")
+    run.add_argument("--backend", choices=("mjx", "mujoco"),
+                     help="default mjx; with --cluster ray: mjx if the cluster has GPUs, else mujoco")
     mode = run.add_mutually_exclusive_group()
     mode.add_argument("--resume", action="store_true", help="skip chunks already stored")
     mode.add_argument("--force", action="store_true", help="delete earlier results first")
@@ -104,6 +114,12 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--seed", type=int, help="override the study seed")
     run.add_argument("--chunk-size", type=int, help="episodes per chunk (default: by device)")
     run.add_argument("--progress", action="store_true", help="progress bar even when not a tty")
+    run.add_argument("--cluster", choices=("ray",), help="run the chunks as tasks on a Ray cluster")
+    run.add_argument("--address", help="Ray cluster address (default: RAY_ADDRESS, else a local one)")
+    run.add_argument("--gpus-per-task", type=float,
+                     help="GPUs per chunk task (default: 1 if the cluster has GPUs, else 0)")
+    run.add_argument("--cpus-per-task", type=float, default=1.0,
+                     help="CPUs per chunk task; a mujoco task steps on that many threads")
     run.set_defaults(func=_run)
     val = sub.add_parser("validate", help="check a study without simulating")
     val.add_argument("study")
