@@ -1,0 +1,76 @@
+"""Sharding one chunk over several devices gives the one-device rows, bit for bit.
+
+Run on CPU with XLA's fake host devices (`--xla_force_host_platform_device_count=4`) in
+a subprocess, since the device count is fixed when JAX starts. A 3-module robot on flat
+ground for 0.3 s keeps the two MJX compiles (one- and four-device) to a few minutes.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+SCRIPT = r'''
+import json, sys
+import jax
+import numpy as np
+from sweep.model_stack import stack_models
+from sweep.mjx_rollout import batch_rollout, sharded_rollout
+from sweep.runner import build_chunk
+from sweep.storage import plan_chunks
+from sweep.study import episodes, loads_study
+
+study = loads_study(sys.argv[1], file="sharding.toml")
+(chunk,) = plan_chunks(episodes(study), 8)
+group = build_chunk(study, chunk)
+model, axes = stack_models([s.model for s in group.scenes])
+devices = jax.local_devices()
+one = batch_rollout(group.program, group.substeps, axes)(
+    jax.device_put(model, devices[0]), jax.device_put(group.params, devices[0]))
+out = sharded_rollout(group.program, group.substeps, axes)(model, group.params)
+shards = {str(s.device) for s in jax.tree.leaves(out)[0].addressable_shards}
+one, out = jax.tree.map(np.asarray, (one, out))
+same = {k: bool(np.array_equal(getattr(one, k), getattr(out, k), equal_nan=True))
+        for k in ("outcome", "t_end", "progress", "energy", "peak_joint_torque", "slip_sum")}
+print(json.dumps({"devices": len(devices), "shards": len(shards), "same": same,
+                  "outcomes": one.outcome.tolist()}))
+'''
+
+STUDY = """
+[study]
+name = "sharding"
+seed = 4
+sampling = "grid"
+trials = 2
+
+[design]
+n_modules = 3
+total_mass = 3.0
+link_length = [0.08, 0.1]
+
+[terrain]
+family = "flat"
+distance = [0.5, 1.0]
+
+[controller]
+kind = "ftl"
+operator = "straight"
+speed = 0.25
+
+[episode]
+duration = 0.3
+control_dt = 0.02
+"""
+
+
+def test_four_device_sharding_equals_one_device():
+    env = dict(os.environ, JAX_PLATFORMS="cpu",
+               XLA_FLAGS=os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4")
+    proc = subprocess.run([sys.executable, "-c", SCRIPT, STUDY], env=env, capture_output=True,
+                          text=True, timeout=1200)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert result["devices"] == 4 and result["shards"] == 4  # the batch really was split
+    assert all(result["same"].values()), result["same"]
+    assert len(result["outcomes"]) == 8
