@@ -1,6 +1,7 @@
 """The command line: bad input exits 2 before touching anything; a run stores its rows."""
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -112,3 +113,41 @@ def test_shift_study_runs_through_the_engine(tmp_path):
     assert set(df["controller.kind"]) == {"shift"}
     assert df["predicted_feasible"].tolist() == [True, True]
     assert set(df["outcome"]) == {"timeout"}  # 1 s is far too short to climb
+
+
+from test_study import BAD, dump, variant  # noqa: E402  (the loader's malformed-study matrix)
+
+
+@pytest.mark.parametrize("command", ["validate", "run"])
+@pytest.mark.parametrize("changes,table,key,words", BAD, ids=[str(b[:2]) for b in BAD])
+def test_every_malformed_study_exits_2_on_both_commands_touching_nothing(
+        tmp_path, capsys, command, changes, table, key, words):
+    bad = _write(tmp_path, dump(variant(**changes)))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "keep.txt").write_text("a user's file")
+    before = sorted(p.name for p in out.iterdir())
+    argv = [command, str(bad)] + (["--out", str(out), "--backend", "mujoco"] if command == "run" else [])
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(bad) in err and words in err
+    if key:
+        assert f"[{table}] {key}" in err
+    assert sorted(p.name for p in out.iterdir()) == before  # no manifest, nothing touched
+
+
+@pytest.mark.parametrize("command", ["validate", "run"])
+def test_missing_unreadable_and_syntax_error_files_exit_2(tmp_path, capsys, command):
+    syntax = _write(tmp_path, "[study\nname = 'x'\n", "syntax.toml")
+    unreadable = _write(tmp_path, SMALL, "unreadable.toml")
+    unreadable.chmod(0)
+    cases = [tmp_path / "nope.toml", syntax, tmp_path]
+    if not os.access(unreadable, os.R_OK):  # root reads anything
+        cases.append(unreadable)
+    for path in cases:
+        out = tmp_path / "never"
+        argv = [command, str(path)] + (["--out", str(out)] if command == "run" else [])
+        assert main(argv) == 2, path
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and str(path) in err
+        assert not out.exists()

@@ -1,7 +1,11 @@
-"""Sharding one chunk over several devices gives the one-device rows, bit for bit.
+"""Sharding one chunk over several devices: the batch is really split, outcomes are the
+one-device outcomes, and the metrics agree to float rounding.
 
-Run on CPU with XLA's fake host devices (`--xla_force_host_platform_device_count=4`) in
-a subprocess, since the device count is fixed when JAX starts. A 3-module robot on flat
+Not bit for bit: XLA's code for a lane depends on the batch shape it is compiled for, and
+a chunk of 8 split over 4 devices runs batches of 2; the same ~1e-5 relative differences
+appear between batch 8 and batch 2 on one device (measured over 0.3 s: progress
+2.4e-6 m, energy 7e-5 J of 0.86, peak torque ratio 1.6e-5 of 0.06, summed slip 5e-4). Run on CPU with XLA's fake host devices (`--xla_force_host_platform_device_count=4`)
+in a subprocess, since the device count is fixed when JAX starts; a 3-module robot on flat
 ground for 0.3 s keeps the two MJX compiles (one- and four-device) to a few minutes.
 """
 from __future__ import annotations
@@ -32,9 +36,25 @@ out = sharded_rollout(group.program, group.substeps, axes)(model, group.params)
 shards = {str(s.device) for s in jax.tree.leaves(out)[0].addressable_shards}
 one, out = jax.tree.map(np.asarray, (one, out))
 same = {k: bool(np.array_equal(getattr(one, k), getattr(out, k), equal_nan=True))
-        for k in ("outcome", "t_end", "progress", "energy", "peak_joint_torque", "slip_sum")}
-print(json.dumps({"devices": len(devices), "shards": len(shards), "same": same,
-                  "outcomes": one.outcome.tolist()}))
+        for k in ("outcome", "t_end")}
+same.update({k: bool(np.allclose(getattr(one, k), getattr(out, k), rtol=1e-3, atol=1e-4,
+                                 equal_nan=True))
+             for k in ("progress", "energy", "peak_joint_torque", "slip_sum")})
+# The engine's own path (run_study -> MjxRunner -> sharded rollout -> Parquet) stores
+# the sharded run's metrics for each episode.
+from sweep.runner import run_study
+from sweep.storage import load_results
+run_study(study, sys.argv[2], backend="mjx", chunk_size=8)
+rows = load_results(sys.argv[2]).set_index("episode_id")
+ids = [ep.episode_id for ep in chunk.episodes]
+from sweep.metrics import Outcome
+stored = (np.array_equal(rows.loc[ids, "progress"].to_numpy(), out.progress.astype(float))
+          and list(rows.loc[ids, "outcome"]) == [Outcome(int(o)).name.lower() for o in out.outcome])
+diff = {k: float(np.max(np.abs(getattr(one, k) - getattr(out, k))))
+        for k in ("progress", "energy", "peak_joint_torque", "slip_sum")}
+print(json.dumps({"devices": len(devices), "shards": len(shards), "same": same, "diff": diff,
+                  "outcomes": one.outcome.tolist(), "stored": stored,
+                  "device_column": json.loads(open(sys.argv[2] + "/manifest.jsonl").readline())["device"]}))
 '''
 
 STUDY = """
@@ -64,13 +84,15 @@ control_dt = 0.02
 """
 
 
-def test_four_device_sharding_equals_one_device():
+def test_four_device_sharding_matches_one_device_and_the_engine_stores_it(tmp_path):
     env = dict(os.environ, JAX_PLATFORMS="cpu",
                XLA_FLAGS=os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4")
-    proc = subprocess.run([sys.executable, "-c", SCRIPT, STUDY], env=env, capture_output=True,
-                          text=True, timeout=1200)
+    proc = subprocess.run([sys.executable, "-c", SCRIPT, STUDY, str(tmp_path / "out")], env=env,
+                          capture_output=True, text=True, timeout=1200)
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads(proc.stdout.strip().splitlines()[-1])
     assert result["devices"] == 4 and result["shards"] == 4  # the batch really was split
-    assert all(result["same"].values()), result["same"]
+    assert all(result["same"].values()), (result["same"], result["diff"])
     assert len(result["outcomes"]) == 8
+    assert result["stored"]  # `sweep run --backend mjx` stored exactly the sharded metrics
+    assert result["device_column"].endswith("x4")
