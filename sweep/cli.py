@@ -75,7 +75,12 @@ def _envelope(args: argparse.Namespace) -> int:
     from sweep.envelope import load_envelopes, run_envelopes
     from sweep.runner import run_study
 
-    load_envelopes(args.file)  # every metric's study is validated before anything runs
+    _, metrics = load_envelopes(args.file)  # every metric's study is validated first
+    only = args.only.split(",") if args.only else None
+    unknown = sorted(set(only or ()) - {m.name for m in metrics})
+    if unknown:
+        from sweep.study import StudyError
+        raise StudyError(args.file, None, None, f"--only: no metric {unknown} in this file")
     out = args.out or os.path.join("results", "runs", os.path.splitext(os.path.basename(args.file))[0])
     os.makedirs(out, exist_ok=True)
 
@@ -84,7 +89,7 @@ def _envelope(args: argparse.Namespace) -> int:
         print(f"{study.name}: {r['episodes']} episodes ({r['ran']} run now, "
               f"{r['wall_s']:.0f} s): {r['outcomes']}", file=sys.stderr)
 
-    table = run_envelopes(args.file, out, run)
+    table = run_envelopes(args.file, out, run, only=only)
     cols = [c for c in table.columns if c.startswith("design.")] + ["metric", "value", "unit"]
     print(table[cols].to_string(index=False))
     return 0
@@ -129,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     env.add_argument("--out")
     env.add_argument("--backend", choices=("mjx", "mujoco"), default="mjx")
     env.add_argument("--chunk-size", type=int)
+    env.add_argument("--only", help="comma-separated metric names: run just these")
     env.set_defaults(func=_envelope)
     rep = sub.add_parser("report", help="tables II/III and envelope plots from OUT/envelopes.csv")
     rep.add_argument("out")

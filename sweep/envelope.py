@@ -190,10 +190,18 @@ def boundaries(df: pd.DataFrame, metric: Metric) -> pd.DataFrame:
 RunFn = Callable[[Study, str], None]
 
 
-def run_envelopes(path: str, out_dir: str, run: RunFn) -> pd.DataFrame:
-    """Run every metric of an envelope file (coarse, then fine passes) into out_dir and
-    write out_dir/envelopes.csv. `run(study, folder)` runs one study (resumably)."""
+def run_envelopes(path: str, out_dir: str, run: RunFn,
+                  only: list[str] | None = None) -> pd.DataFrame:
+    """Run every metric of an envelope file (or those named in `only`; coarse, then fine
+    passes) into out_dir and write out_dir/envelopes.csv. `run(study, folder)` runs one
+    study (resumably)."""
     _, metrics = load_envelopes(path)
+    if only:
+        unknown = sorted(set(only) - {m.name for m in metrics})
+        if unknown:
+            raise StudyError(path, None, None, f"--only: no metric {unknown} in this file "
+                             f"(it has {[m.name for m in metrics]})")
+        metrics = [m for m in metrics if m.name in only]
     results = []
     for metric in metrics:
         base = os.path.join(out_dir, metric.name)

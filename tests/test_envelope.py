@@ -98,3 +98,12 @@ def test_report_tables_compare_with_the_paper(tmp_path):
     assert list(csv.columns) == ["metric", "paper", "simulated", "contiguous", "unit", "diff_pct"]
     assert "Soryu" in (tmp_path / "table3.md").read_text() or "soryu_v" in (tmp_path / "table3.md").read_text()
     assert any(p.endswith("_success_rate.png") for p in written)
+
+
+def test_envelope_only_unknown_metric_exits_2_before_creating_the_folder(tmp_path, capsys):
+    from sweep.cli import main
+
+    out = tmp_path / "out"
+    assert main(["envelope", "studies/table2.toml", "--out", str(out), "--only", "max_jump"]) == 2
+    assert "max_jump" in capsys.readouterr().err
+    assert not out.exists()
