@@ -10,6 +10,7 @@ its success-rate curve over the randomised trials (rate >= `min_rate` counts as 
 from __future__ import annotations
 
 import dataclasses
+import ast
 import json
 import math
 import os
@@ -147,7 +148,7 @@ def _fixed(metric: Metric, key: str) -> bool:
 def _param_values(df: pd.DataFrame, metric: Metric) -> pd.Series:
     col = df[_value_column(metric)]
     if metric.parameter == "rise":
-        return col.map(lambda s: float(json.loads(str(s).replace("(", "[").replace(")", "]"))[0]))
+        return col.map(lambda s: float(ast.literal_eval(str(s))[0]))  # "(0.2,)" is no JSON
     return col.astype(float)
 
 

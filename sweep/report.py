@@ -148,11 +148,30 @@ def plots(env: pd.DataFrame, out_dir: str) -> list[str]:
     return written
 
 
+def _stored_runs(out_dir: str) -> pd.DataFrame:
+    """Every episode row stored under out_dir (a run folder or an envelope's folders)."""
+    from sweep.storage import MANIFEST, load_results
+
+    frames = [load_results(root) for root, _, files in sorted(os.walk(out_dir)) if MANIFEST in files]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+
+
 def write_report(out_dir: str, provenance: str = "") -> list[str]:
-    env = pd.read_csv(os.path.join(out_dir, "envelopes.csv"))
-    written = plots(env, out_dir)
-    t2, t3 = tables(env)
+    """The tables and plots of an envelope folder (OUT/envelopes.csv) and, for every
+    staircase episode stored under OUT, eq. (11) against simulation."""
+    from sweep.feasibility import write_feasibility
+
     note = provenance or "Simulated with snakesweep; paper values from Tanaka et al. (hardware)."
+    written = write_feasibility(_stored_runs(out_dir), out_dir, provenance)
+    path = os.path.join(out_dir, "envelopes.csv")
+    if not os.path.exists(path):
+        if not written:
+            raise FileNotFoundError(f"{out_dir}: neither envelopes.csv (sweep envelope) nor "
+                                    f"staircase episodes to report")
+        return written
+    env = pd.read_csv(path)
+    written += plots(env, out_dir)
+    t2, t3 = tables(env)
     for name, df, title, extra in (("table2", t2, "Table II: basic mobility", ""),
                                    ("table3", t3, "Table III: step climbing", _others_markdown())):
         if len(df):
