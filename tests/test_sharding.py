@@ -4,7 +4,10 @@ one-device outcomes, and the metrics agree to float rounding.
 Not bit for bit: XLA's code for a lane depends on the batch shape it is compiled for, and
 a chunk of 8 split over 4 devices runs batches of 2; the same ~1e-5 relative differences
 appear between batch 8 and batch 2 on one device (measured over 0.3 s: progress
-2.4e-6 m, energy 7e-5 J of 0.86, peak torque ratio 1.6e-5 of 0.06, summed slip 5e-4). Run on CPU with XLA's fake host devices (`--xla_force_host_platform_device_count=4`)
+2.4e-6 m, energy 7e-5 J of 0.86, peak torque ratio 1.6e-5 of 0.06, summed slip 5e-4),
+while the sharded batch of 8 (2 per device) equals a one-device batch of 2 with the same
+model axes bit for bit (probed 2026-12-15): the per-device batch, not the device count,
+decides the bits, so running whole chunks per device would make rows identical. Run on CPU with XLA's fake host devices (`--xla_force_host_platform_device_count=4`)
 in a subprocess, since the device count is fixed when JAX starts; a 3-module robot on flat
 ground for 0.3 s keeps the two MJX compiles (one- and four-device) to a few minutes.
 """
