@@ -123,7 +123,7 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
     on_count, off_count, on_db, off_db = _wheels(p, st, obs, theta)
 
     # Operator estimate from the head's sensor (used by 'sensed').
-    gh = so.head_ground(obs, theta, L, r, p.sensor_depth)
+    gh = so.head_ground(obs, theta, L, r, p.sensor_depth, so.reference_axle(st.slot_i, st.slot_phase))
     op = so.update_estimate(st.op, gh, 0.3, 0.05, p.est_tol)
 
     i, ph, t0, h, dl = st.slot_i, st.slot_phase, st.slot_t0, st.slot_h, st.slot_dl
@@ -155,9 +155,13 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
     op = op.replace(probe_s=probe_s, no_stage=op.no_stage | give_up)
 
     # Start conditions (III-B, III-E) and each shift's Delta_L (eq. 12; III-E).
-    a_on = sm.a_wheel_on(i, on_db, sm.sensor_tilt(theta), sm.axle_heights(theta, L), h, r,
-                         p.ground_margin + p.head_clearance)
-    start = sm.start_condition(i, ph, on_db, off_db, p.down, a_on) & running
+    tilt, z, fk_margin = sm.sensor_tilt(theta), sm.axle_heights(theta, L), p.ground_margin + p.head_clearance
+    a_on = sm.a_wheel_on(i, on_db, tilt, z, h, r, fk_margin)
+    # Descent: a', b' also from proprioception where their sensors look along a riser.
+    on_dn = sm.descent_wheels_on(i, ph, h, on_db, tilt, z, fk_margin)
+    a_dn = on_dn[jnp.clip(i - 1, 0, n)]
+    start = sm.start_condition(i, ph, jnp.where(p.down, on_dn, on_db), off_db, p.down,
+                               jnp.where(p.down, a_dn, a_on)) & running
     dl_down = jax.vmap(descent_forward, (None, None, None, 0, None, None))(
         L, r, p.body_below, h, p.trigger_offset, 32)
     dl = jnp.where(start, jnp.where(p.down, jnp.maximum(p.delta_L, dl_down), p.delta_L), dl)

@@ -152,3 +152,42 @@ def head_raise(slot_i, phase, t_tilde, raise_prev, next_stage, step):
     w = raise_prev + jnp.clip(target - raise_prev, -step, step)
     fold = jnp.min(jnp.where(forming, 1.0 - jnp.clip(t_tilde, 0.0, 1.0), 1.0))
     return jnp.where(jnp.any(forming), jnp.minimum(raise_prev, fold), w)
+
+
+def descent_wheels_on(slot_i, phase, h, on_db, tilt, z, margin):
+    """(n+1,) bool: each axle on a tread for the descent's conditions (III-E, 2), from the
+    bottom sensors where they see the ground and from proprioception where they cannot.
+
+    A sensor rides on module k+1 of its axle k; on a vertical module (|cos| < 0.5) its ray
+    runs along the riser. In the descent shape of a part at i that is module i, whose
+    bottom axle is wheel a' = i-1, on the lower tread. When the parts sit three modules
+    apart, b' = axle i+2 of one part is a' of the part behind it, so its sensor is blind
+    too. Wheel a' of a part then counts as on its tread when the body's own shape (IMU and
+    joint angles, ``z``) puts it at a tread that is known from another wheel:
+
+    * h below wheel b' (on the upper tread, sensed or itself a' of the part behind); where
+      b' is beyond the tail, h below wheel c, the last wheel on the upper tread (it is
+      there until the trigger, condition 3, fires as c rolls off the nose);
+    * level with axle i-2 ahead of it on the lower tread (module i-1 lies on it), sensed.
+
+    The parts are resolved from the tail (K passes), so a blind b' takes its part's a'.
+    """
+    n1 = on_db.shape[0]
+    n = n1 - 1
+    steep = jnp.abs(jnp.cos(tilt)) < 0.5
+    sees = on_db & ~steep
+    active = phase != IDLE
+    a = slot_i - 1
+    b, c, ahead = slot_i + 2, slot_i + 1, slot_i - 2
+    ac, bc, cc, hc = (jnp.clip(x, 0, n) for x in (a, b, c, ahead))
+    has_b, has_c = b <= n, c <= n
+    ref = jnp.where(has_b, bc, cc)
+    ref_fk = (has_b | has_c) & (jnp.abs(z[ref] - z[ac] - h) < margin)
+    level = (ahead >= 0) & sees[hc] & (jnp.abs(z[ac] - z[hc]) < margin)
+    candidate = active & (a >= 0) & steep[ac]
+    on = sees
+    for _ in range(slot_i.shape[0]):
+        ref_on = jnp.where(has_b, on[bc], True)
+        ok = candidate & ((ref_fk & ref_on) | level)
+        on = on | jnp.zeros(n1, bool).at[ac].max(ok)
+    return on

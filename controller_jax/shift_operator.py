@@ -4,8 +4,9 @@
 where the operator set the height by eye). ``sensed``: automated from the head's bottom
 distance sensor and the body's proprioception (head IMU pitch + measured pitch angles):
 
-* the ground under the head is measured relative to the ground under axle 3 (wheel b of
-  the head slot, on the lower tread), ``g = z_0 - (rho_0 + e) cos(theta_1) - (z_3 - r)``;
+* the ground under the head is measured relative to the tread j-1 the head's part starts
+  from, under axle k (reference_axle: wheel b of the head part, axle 3, or wheel a of the
+  part before it while that part holds axle 3), ``g = z_0 - (rho_0 + e) cos(theta_1) - (z_k - r)``;
 * up: the head is raised to a probe height (the tallest riser the design can climb); once
   ``g`` settles (fast and slow averages agree) on a value in the two-module range, that is
   the riser height and the head is lowered onto the tread. No riser seen for
@@ -18,12 +19,12 @@ import jax
 import jax.numpy as jnp
 
 from controller_jax.pytree import pytree_dataclass
-from controller_jax.shift_machine import axle_heights, clearance, sensor_tilt
+from controller_jax.shift_machine import IDLE, axle_heights, clearance, sensor_tilt
 
 
 @pytree_dataclass
 class OperatorState:
-    g_fast: jax.Array  # fast average of the head's ground height over axle 3's [m]
+    g_fast: jax.Array  # fast average of the head's ground height over tread j-1 [m]
     g_slow: jax.Array  # slow average [m]
     stable: jax.Array  # int: ticks with fast and slow averages within tolerance
     locked: jax.Array  # bool: the head slot's height has been set from the sensor
@@ -36,11 +37,24 @@ def init_operator(dtype=jnp.float32) -> OperatorState:
     return OperatorState(z, z, jnp.int32(0), jnp.asarray(False), z, jnp.asarray(False))
 
 
-def head_ground(obs, theta, L, r, sensor_depth):
-    """Ground height under the head's sensor ray relative to the tread under axle 3 [m]."""
+def reference_axle(slot_i, phase):
+    """Axle whose tread the head's part climbs from (up) or leaves (down): tread j-1 [int].
+
+    Wheel b of the head part, axle 3, unless the part before it is at i = 3, where axle 3
+    is the top of that part's vertical module, L above any tread; then that part's wheel
+    a (a'), axle i - 1 = 2, which keeps its place on tread j-1 through the shift (III-A, B).
+    """
+    behind = (phase != IDLE) & (slot_i >= 2)
+    i_prev = jnp.min(jnp.where(behind, slot_i, 4))
+    return jnp.clip(i_prev - 1, 1, 3)
+
+
+def head_ground(obs, theta, L, r, sensor_depth, ref=3):
+    """Ground height under the head's sensor ray relative to the tread under axle ``ref``
+    (reference_axle) [m]."""
     z = axle_heights(theta, L)
     clr = clearance(obs.bottom_range, sensor_tilt(theta), sensor_depth)
-    return z[0] - clr[0] - (z[3] - r)
+    return z[0] - clr[0] - (z[ref] - r)
 
 
 def update_estimate(st: OperatorState, g, alpha_fast, alpha_slow, tol):

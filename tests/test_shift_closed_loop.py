@@ -33,7 +33,9 @@ CASES = {
 }
 
 
-GROUPS = (("a_up", "b_down", "c_steep", "e_tread25"), ("d_ten",), ("x_short_tread",))  # one topology each
+# One topology each, and one start pose: run_group's mujoco.batch.Batch starts every sim at
+# the first model's qpos0 (set_models keeps it), which would put the descent behind its landing.
+GROUPS = (("a_up", "c_steep", "e_tread25"), ("b_down",), ("d_ten",), ("x_short_tread",))
 
 
 @functools.lru_cache(maxsize=None)
@@ -56,11 +58,19 @@ def outcome(case: str, mode: str):
 STEEP = ("physics/geometry: at h = 0.35 m the inclined module spans only w = 66 mm, and its "
          "bottom face (20 mm under the axle line, 40 mm body) meets the nose before wheel a "
          "is over the tread (eq. 11 h_max = 0.347 m); the head stops at the riser face")
-DOWN = "controller: descent slots lose their start conditions after the first riser (open)"
-SENSED = "controller: sensed riser estimate uses axle 3 as reference, wrong once it is on a part"
+# Descent: with the parts three modules apart, wheel b' of one part is wheel a' of the part
+# behind, whose sensor rides on that part's vertical module (ray along the riser); the
+# parts used to wait for ever there and the robot drove their shapes off the steps (TORQUE
+# at 62.8 s). shift_machine.descent_wheels_on decides those wheels by proprioception.
+DOWN_SENSED = ("controller: sensed descent takes the drop when wheel c of the head part leaves "
+               "the landing; on 0.27 m treads (< 2L) the head is then over the next step down and "
+               "sees 0.47 m, out of the two-module range")
+# Sensed, up: the riser under the head was measured from axle 3, the top of the previous
+# part's vertical module while that part waits at i = 3 (riser 2 read 0.31 m for 0.25 m);
+# shift_operator.reference_axle takes that part's wheel a then.
 
 
-@pytest.mark.parametrize("mode", ["given", pytest.param("sensed", marks=pytest.mark.xfail(strict=True, reason=SENSED))])
+@pytest.mark.parametrize("mode", ["given", "sensed"])
 def test_fig9a_up(mode):
     assert outcome("a_up", mode)[0] == Outcome.SUCCESS
 
@@ -71,8 +81,7 @@ def test_short_treads_up_given():
     assert outcome("e_tread25", "given")[0] == Outcome.SUCCESS
 
 
-@pytest.mark.parametrize("mode", ["given", "sensed"])
-@pytest.mark.xfail(strict=True, reason=DOWN)
+@pytest.mark.parametrize("mode", ["given", pytest.param("sensed", marks=pytest.mark.xfail(strict=True, reason=DOWN_SENSED))])
 def test_fig9b_down(mode):
     assert outcome("b_down", mode)[0] == Outcome.SUCCESS
 
@@ -86,7 +95,7 @@ def test_fig9c_steep(mode):
 # With 0.255 m treads (1.4 L) the head used to reach riser 3 while the part of riser 2 still
 # held modules 2-3 and deadlock there (no head slot until modules 1-2 are free, the pushed
 # head lifted wheel a); the head raise (shift_machine.head_raise) clears it.
-TEN_SENSED = "controller: sensed mode still fails on ten steps (not diagnosed; see SENSED)"
+TEN_SENSED = "controller: sensed mode still fails on ten steps (not diagnosed)"
 
 
 @pytest.mark.parametrize("mode", ["given", pytest.param("sensed", marks=pytest.mark.xfail(strict=True, reason=TEN_SENSED))])

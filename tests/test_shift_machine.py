@@ -173,3 +173,57 @@ def test_head_raise_while_the_last_part_holds_modules_2_3():
     assert abs(_raise([3, 1, 0], [W, F, I], 0.25, 1.0, True) - 0.75) < 1e-6
     assert _raise([3, 1, 0], [W, F, I], 0.25, 0.0, True) == 0.0  # formed from flat: stays flat
     assert _raise([3, 1, 0], [W, F, I], 1.0, 1.0, True) == 0.0
+
+
+def _descent_packed(h=0.25):
+    """Parts at i = 8, 5, 2 in their waiting descent shape (Fig. 9(b) at 36.9 s): module i
+    vertical, its bottom axle a' = i - 1 on the lower tread; head module level."""
+    L = DESIGN.module_length
+    i = jnp.array([8, 5, 2, 0, 0])
+    ph = jnp.array([sm.WAITING] * 3 + [sm.IDLE] * 2)
+    hs = jnp.full(5, h, jnp.float32)
+    ang, _ = sm.slot_angles(L, hs, ph, jnp.zeros(5), jnp.asarray(True), DESIGN.pitch_limit)
+    psi = sm.compose_pitch(N, i, ang)
+    theta = sm.module_pitch(jnp.array([1.0, 0, 0, 0]), psi)
+    return i, ph, hs, sm.sensor_tilt(theta), sm.axle_heights(theta, L)
+
+
+def test_descent_wheels_on_tread_by_proprioception_where_the_ray_runs_along_a_riser():
+    i, ph, hs, tilt, z = _descent_packed()
+    steep = np.abs(np.cos(np.asarray(tilt))) < 0.5
+    assert list(np.flatnonzero(steep)) == [1, 4, 7]  # a' of each part: sensor on module i
+    # Sensors: every other axle on a tread except the c wheels (3, 6, 9: past their noses).
+    sensed = jnp.asarray(~steep & ~np.isin(np.arange(N + 1), [3, 6, 9]))
+    on = sm.descent_wheels_on(i, ph, hs, sensed, tilt, z, 0.025)
+    assert list(np.flatnonzero(np.asarray(on))) == [0, 1, 2, 4, 5, 7, 8]
+    # So every part meets conditions 2 and 3 (b' = a' of the part behind, or the tail's c).
+    start = sm.start_condition(i, ph, on, ~on, jnp.asarray(True), on[jnp.clip(i - 1, 0, N)])
+    assert list(np.asarray(start)) == [True, True, True, False, False]
+    # The sensors alone see none of a' and the b' of parts at 2 and 5.
+    alone = sm.start_condition(i, ph, sensed, ~sensed, jnp.asarray(True))
+    assert not np.asarray(alone).any()
+    # A riser height that does not match the shape (a' hanging): a' stays off, except where
+    # it is level with the axle ahead on its tread (the head part, i = 2).
+    on_bad = sm.descent_wheels_on(i, ph, hs + 0.05, sensed, tilt, z, 0.025)
+    assert list(np.flatnonzero(np.asarray(on_bad))) == [0, 1, 2, 5, 8]
+    # Nothing sensed: only what the shape alone says, the tail part's a' from c (the last
+    # wheel on the upper tread, b' is beyond the tail) and down the chain; without that part,
+    # nothing.
+    nothing = jnp.zeros(N + 1, bool)
+    alone = sm.descent_wheels_on(i, ph, hs, nothing, tilt, z, 0.025)
+    assert list(np.flatnonzero(np.asarray(alone))) == [1, 4, 7]
+    none = sm.descent_wheels_on(i, ph.at[0].set(sm.IDLE), hs, nothing, tilt, z, 0.025)
+    assert not np.asarray(none).any()
+
+
+def test_sensed_riser_reference_is_tread_j_minus_1():
+    from controller_jax import shift_operator as so
+    W, F, I = sm.WAITING, sm.FORMING, sm.IDLE
+    ref = lambda i, ph: int(so.reference_axle(jnp.asarray(i), jnp.asarray(ph)))  # noqa: E731
+    assert ref([0, 0, 0], [I, I, I]) == 3  # no part yet: wheel b of the head part
+    assert ref([1, 0, 0], [F, I, I]) == 3
+    assert ref([1, 5, 0], [W, W, I]) == 3  # part before it further back: axle 3 on tread j-1
+    assert ref([1, 4, 0], [F, W, I]) == 3
+    # Part before it at i = 3: axle 3 tops its vertical module; its wheel a, axle 2.
+    assert ref([1, 3, 6], [F, W, W]) == 2
+    assert ref([3, 6, 0], [W, W, I]) == 2
