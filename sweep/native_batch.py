@@ -33,10 +33,19 @@ def compiled(program: Program) -> tuple:
     return _CACHE[key]
 
 
-def run_group(group: Group, nthread: int = 0) -> Metrics:
-    models = [scene.model for scene in group.scenes]
+def make_batch(models: list, nthread: int = 0) -> Batch:
+    """A Batch with simulation i on models[i], each at its own model's initial state."""
     batch = Batch(models[0], nsim=len(models), nthread=nthread)
     batch.set_models(models)
+    # set_models leaves every simulation at models[0]'s state (its qpos0: start pose,
+    # start yaw, wheel height): reset puts each at its own model's defaults.
+    batch.reset()
+    return batch
+
+
+def run_group(group: Group, nthread: int = 0) -> Metrics:
+    models = [scene.model for scene in group.scenes]
+    batch = make_batch(models, nthread)
     views = {name: batch.bind(name) for name in _FIELDS}
     ctrl = batch.bind("ctrl")
     program = group.program

@@ -126,3 +126,18 @@ def test_a_nan_episode_is_diverged_on_both_and_its_batch_mates_still_agree(both_
         assert np.sum(m.outcome == Outcome.DIVERGED) == 1
     others = np.arange(32) != POISONED
     assert np.sum(native.outcome[others] == on_mjx.outcome[others]) >= 29
+
+
+def test_native_batch_starts_every_simulation_at_its_own_initial_pose():
+    # mujoco.batch's set_models keeps models[0]'s state for all: a group mixing wheel radii
+    # or start yaws would start from the wrong pose (found 2026-12-15; MJX was right).
+    from sweep.native_batch import make_batch
+
+    import dataclasses
+
+    models = [build_spec(RobotDesign(wheel_radius=r), dataclasses.replace(
+        build_terrain("flat"), start_heading=h)).compile() for r, h in ((0.04, 0.0), (0.07, 0.3))]
+    qpos = np.asarray(make_batch(models).bind("qpos"))
+    for k, m in enumerate(models):
+        np.testing.assert_array_equal(qpos[k], m.qpos0)
+    assert qpos[0, 2] != qpos[1, 2]
