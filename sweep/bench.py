@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import functools
 import json
 import os
 import sys
@@ -54,7 +53,7 @@ def bench_native(study, n: int, threads: int) -> dict:
 def bench_mjx(study, n: int) -> dict:
     from mujoco import mjx
 
-    from sweep.episode import begin, tick
+    from sweep.episode import batched
     from sweep.model_stack import stack_models
     from sweep.mjx_rollout import batch_rollout, readout, shard
 
@@ -74,8 +73,8 @@ def bench_mjx(study, n: int) -> dict:
     data = jax.jit(jax.vmap(lambda m: mjx.forward(m, mjx.make_data(m)), in_axes=(axes,),
                             axis_size=n))(model)
     r = jax.vmap(readout)(data)
-    carry = jax.jit(jax.vmap(functools.partial(begin, group.program)))(params, r)
-    tick_fn = jax.jit(jax.vmap(functools.partial(tick, group.program), in_axes=(0, 0, 0, None)))
+    begin_fn, tick_fn = batched(group.program)
+    carry = begin_fn(params, r)
     jax.block_until_ready(tick_fn(params, carry, r, False))
     t0 = time.perf_counter()
     for _ in range(20):

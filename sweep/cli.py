@@ -75,14 +75,9 @@ def _envelope(args: argparse.Namespace) -> int:
     from sweep.envelope import load_envelopes, run_envelopes
     from sweep.runner import run_study
 
-    _, metrics = load_envelopes(args.file)  # every metric's study is validated first
+    load_envelopes(args.file)  # every metric's study is validated before anything runs
     only = args.only.split(",") if args.only else None
-    unknown = sorted(set(only or ()) - {m.name for m in metrics})
-    if unknown:
-        from sweep.study import StudyError
-        raise StudyError(args.file, None, None, f"--only: no metric {unknown} in this file")
     out = args.out or os.path.join("results", "runs", os.path.splitext(os.path.basename(args.file))[0])
-    os.makedirs(out, exist_ok=True)
 
     def run(study, folder):
         r = run_study(study, folder, backend=args.backend, resume=True, chunk_size=args.chunk_size)

@@ -203,6 +203,7 @@ def run_envelopes(path: str, out_dir: str, run: RunFn,
             raise StudyError(path, None, None, f"--only: no metric {unknown} in this file "
                              f"(it has {[m.name for m in metrics]})")
         metrics = [m for m in metrics if m.name in only]
+    os.makedirs(out_dir, exist_ok=True)  # only once the request is known to be good
     results = []
     for metric in metrics:
         base = os.path.join(out_dir, metric.name)

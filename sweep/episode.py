@@ -7,6 +7,7 @@ between ticks, in whichever simulator the backend drives.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any, Callable
 
 import jax
@@ -110,3 +111,17 @@ def tick(program: Program, p: EpisodeParams, carry: EpisodeCarry, r: Readout,
     # NaNs must not reach the simulator (native MuJoCo would zero them with a warning).
     ctrl = jnp.where(jnp.isfinite(ctrl), ctrl, 0.0)
     return EpisodeCarry(state, metrics, key), ctrl
+
+
+_BATCHED: dict[tuple, tuple] = {}
+
+
+def batched(program: Program) -> tuple[Callable, Callable]:
+    """jit(vmap(begin)) and jit(vmap(tick)) for a program, cached by `Program.key` so that
+    chunks, replays and benchmarks of one program share their compiles."""
+    key = program.key()
+    if key not in _BATCHED:
+        _BATCHED[key] = (jax.jit(jax.vmap(functools.partial(begin, program))),
+                         jax.jit(jax.vmap(functools.partial(tick, program),
+                                          in_axes=(0, 0, 0, None))))
+    return _BATCHED[key]

@@ -6,31 +6,18 @@ control tick for the whole batch. Ended episodes are no longer stepped.
 """
 from __future__ import annotations
 
-import functools
 
 import jax
 import numpy as np
 from mujoco.batch import Batch
 
 from sweep.build import Group
-from sweep.episode import Program, begin, tick
+from sweep.episode import batched
 from sweep.metrics import Metrics, Outcome
 from sweep.observe import Readout
 
 _FIELDS = ("time", "qpos", "qvel", "qfrc_actuator", "actuator_force", "site_xpos", "site_xmat",
            "sensordata")
-
-
-_CACHE: dict[tuple, tuple] = {}
-
-
-def compiled(program: Program) -> tuple:
-    """jit(vmap(begin)) and jit(vmap(tick)) for a program, reused across chunks."""
-    key = program.key()
-    if key not in _CACHE:
-        _CACHE[key] = (jax.jit(jax.vmap(functools.partial(begin, program))),
-                       jax.jit(jax.vmap(functools.partial(tick, program), in_axes=(0, 0, 0, None))))
-    return _CACHE[key]
 
 
 def make_batch(models: list, nthread: int = 0) -> Batch:
@@ -57,7 +44,7 @@ def run_group(group: Group, nthread: int = 0) -> Metrics:
         v["site_xpos"] = v["site_xpos"].reshape(len(models), -1, 3)
         return Readout(**v)
 
-    begin_fn, tick_fn = compiled(program)
+    begin_fn, tick_fn = batched(program)
     batch.forward()  # derived fields at the start state
     carry = begin_fn(group.params, read())
     for _ in range(program.n_ticks):

@@ -22,9 +22,8 @@ from mujoco.batch import Batch
 from scipy.spatial.transform import Rotation
 
 from sweep.build import Group
-from sweep.episode import Program
+from sweep.episode import Program, batched
 from sweep.metrics import Outcome
-from sweep import native_batch
 from sweep.native_batch import _FIELDS
 from sweep.observe import Readout, joint_efforts, observe, wheel_efforts
 
@@ -83,7 +82,7 @@ def record_episode(group: Group) -> Trace:
         v["site_xpos"] = v["site_xpos"].reshape(1, -1, 3)
         return Readout(**v)
 
-    begin_fn, tick_fn = native_batch.compiled(program)
+    begin_fn, tick_fn = batched(program)
     probe_fn = jax.jit(jax.vmap(functools.partial(_probe, program)))
     rows: list[dict] = []
 

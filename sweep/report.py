@@ -47,9 +47,9 @@ def _row(metric: str, paper: float, sim: float, unit: str, contiguous: float = m
 
 def tables(env: pd.DataFrame, robot_length: float = 1.729) -> tuple[pd.DataFrame, pd.DataFrame]:
     fig = paper_figures()
-    nominal = _nominal(env).groupby("metric")["value"].first()
-    contiguous = (_nominal(env).groupby("metric")["contiguous"].first()
-                  if "contiguous" in env.columns else nominal)
+    by_metric = _nominal(env).groupby("metric")
+    nominal = by_metric["value"].first()
+    contiguous = by_metric["contiguous"].first() if "contiguous" in env.columns else nominal
     t2 = pd.DataFrame([_row(m, fig["table_ii_mobility"][m], float(nominal.get(m, math.nan)),
                             "m/s" if m == "propulsion_speed" else "m",
                             float(contiguous.get(m, math.nan)))

@@ -90,6 +90,12 @@ def device_name(backend: str) -> str:
     return f"{devs[0].device_kind} x{len(devs)}"
 
 
+def padded(size: int, backend: str) -> int:
+    """The batch a chunk of `size` runs as: on mjx a multiple of the device count (the
+    sharding splits it evenly; extra rows repeat the last episode), on mujoco unpadded (0)."""
+    return size + (-size) % max(1, jax.local_device_count()) if backend == "mjx" else 0
+
+
 def out_of_memory(e: BaseException) -> bool:
     """An allocation failure on the device (XLA's RESOURCE_EXHAUSTED) or on the host."""
     return isinstance(e, MemoryError) or (isinstance(e, jax.errors.JaxRuntimeError)
@@ -119,7 +125,7 @@ class ChunkRunner:
         n = len(chunk.episodes)
         if self.fits is None or n <= self.fits:
             try:
-                return self._run(chunk, self.pad if self.fits is None else self._padded(self.fits))
+                return self._run(chunk, self.pad if self.fits is None else padded(self.fits, self.backend))
             except Exception as e:  # noqa: BLE001 - only allocation failures are handled
                 if not out_of_memory(e) or n == 1:
                     raise
@@ -133,10 +139,6 @@ class ChunkRunner:
                                                         in zip(xs, parts)]),
                             *[m for m, _ in parts])
 
-    def _padded(self, size: int) -> int:
-        if self.backend != "mjx":
-            return 0
-        return size + (-size) % max(1, jax.local_device_count())
 
 
 Execute = Callable[..., Iterator[tuple[Chunk, pd.DataFrame]]]
@@ -170,7 +172,7 @@ def run_study(study: Study, out_dir: str, backend: str = "mjx", resume: bool = F
     device = device or device_name(backend)
     store = open_store(out_dir, study, backend, device, size, resume, force)
     chunks = plan_chunks(eps, size)
-    pad = size + (-size) % max(1, jax.local_device_count()) if backend == "mjx" else 0
+    pad = padded(size, backend)
     todo = [c for c in chunks if c.chunk_id not in store.done]
     if progress:
         progress(sum(len(c.episodes) for c in chunks) - sum(len(c.episodes) for c in todo))
