@@ -102,7 +102,7 @@ def _head_slot(p, st, obs, op, off_db, t, running):
     active = st.slot_phase != sm.IDLE
     free = ~jnp.any(active & (st.slot_i <= 2))
     L = p.geometry.module_length
-    drop = -op.g_fast
+    drop = op.drop  # latched (shift_operator.update_drop)
     given_next = st.stage < p.n_stages
     h_given = p.heights[jnp.clip(st.stage, 0, MAX_STAGES - 1)]
     up_go = jnp.where(p.sensed, ~op.no_stage, given_next)
@@ -160,6 +160,12 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
     # Descent: a', b' also from proprioception where their sensors look along a riser.
     on_dn = sm.descent_wheels_on(i, ph, h, on_db, tilt, z, fk_margin)
     a_dn = on_dn[jnp.clip(i - 1, 0, n)]
+    # Sensed, down: the next drop, read below axle 1 while it is on its tread and no head
+    # part holds it (forming or waiting at i = 1, axle 1 is the top of the vertical module).
+    g1 = so.head_ground(obs, theta, L, r, p.sensor_depth, 1)
+    head_part = jnp.any((ph != sm.IDLE) & (i == 1))
+    op = so.update_drop(op, g1, on_dn[1] & ~head_part & p.down, 0.3, 0.05, p.est_tol,
+                        p.est_ticks, L)
     start = sm.start_condition(i, ph, jnp.where(p.down, on_dn, on_db), off_db, p.down,
                                jnp.where(p.down, a_dn, a_on)) & running
     dl_down = jax.vmap(descent_forward, (None, None, None, 0, None, None))(
@@ -176,7 +182,9 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
     ph = jnp.where(new, sm.FORMING, ph)
     t0 = jnp.where(new, t, t0)
     h = jnp.where(new, h_new, h)
-    op = op.replace(locked=jnp.where(jnp.any(new), False, op.locked))
+    op = op.replace(locked=jnp.where(jnp.any(new), False, op.locked),
+                    drop=jnp.where(jnp.any(new), 0.0, op.drop),
+                    d_stable=jnp.where(jnp.any(new), 0, op.d_stable))
     stage = st.stage + jnp.any(new).astype(jnp.int32)
 
     # Pitch targets from every slot (eqs. 6-10, App. A), never beyond the limit.

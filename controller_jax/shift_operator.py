@@ -11,7 +11,11 @@ distance sensor and the body's proprioception (head IMU pitch + measured pitch a
   ``g`` settles (fast and slow averages agree) on a value in the two-module range, that is
   the riser height and the head is lowered onto the tread. No riser seen for
   ``no_stage_distance`` of travel: no next stage, the probe is folded away;
-* down: a drop ``-g`` in the two-module range under the head is the next riser.
+* down: the drop under the head is read relative to axle 1 while that axle is on its
+  tread (``ref=1``): the head's ray looks past the nose for the L of travel before axle 1
+  reaches it. The first settled drop in the two-module range is latched and spans the next
+  head part when wheel c leaves the tread; later readings cannot replace it (on treads
+  shorter than 2L the head is over the step after next by then). A new head part clears it.
 """
 from __future__ import annotations
 
@@ -30,11 +34,16 @@ class OperatorState:
     locked: jax.Array  # bool: the head slot's height has been set from the sensor
     probe_s: jax.Array  # travel with the probe up and no riser seen [m]
     no_stage: jax.Array  # bool: the operator says there is no next stage (latched)
+    d_fast: jax.Array  # down: fast average of the drop under the head below axle 1 [m]
+    d_slow: jax.Array  # down: slow average [m]
+    d_stable: jax.Array  # int: consecutive ticks of agreement with axle 1 on its tread
+    drop: jax.Array  # down: latched next riser height, 0 while none is seen [m]
 
 
 def init_operator(dtype=jnp.float32) -> OperatorState:
     z = jnp.zeros((), dtype)
-    return OperatorState(z, z, jnp.int32(0), jnp.asarray(False), z, jnp.asarray(False))
+    return OperatorState(z, z, jnp.int32(0), jnp.asarray(False), z, jnp.asarray(False),
+                         z, z, jnp.int32(0), z)
 
 
 def reference_axle(slot_i, phase):
@@ -69,3 +78,15 @@ def update_estimate(st: OperatorState, g, alpha_fast, alpha_slow, tol):
 def riser_in_range(h, L):
     """A height the two-module connecting part could span, with a little slack."""
     return (h > 0.8 * L) & (h < 2.0 * L + 0.02)
+
+
+def update_drop(st: OperatorState, g1, axle1_on, alpha_fast, alpha_slow, tol, ticks, L):
+    """Descent: latch the first settled drop ``-g1`` (head ground below axle 1) in the
+    two-module range, counted only while axle 1 stands on its tread; a latch holds."""
+    ok = jnp.isfinite(g1) & axle1_on
+    d = -jnp.where(ok, g1, 0.0)
+    df = jnp.where(ok, st.d_fast + alpha_fast * (d - st.d_fast), st.d_fast)
+    ds = jnp.where(ok, st.d_slow + alpha_slow * (d - st.d_slow), st.d_slow)
+    stable = jnp.where(ok & (jnp.abs(df - ds) < tol), jnp.minimum(st.d_stable + 1, 1000), 0)
+    latch = (st.drop <= 0.0) & (stable >= ticks) & riser_in_range(df, L)
+    return st.replace(d_fast=df, d_slow=ds, d_stable=stable, drop=jnp.where(latch, df, st.drop))

@@ -87,3 +87,29 @@ def test_summed_joint_effort_drops_at_adaptation(box_climb):
     during = effort[(traj.t > 18.0) & (traj.t < 22.0)].mean()
     assert before > 10.0
     assert during < 0.2 * before
+
+
+# Crossing ramps (Fig. 8(d)): 15 deg ramps in 1.2 m cells whose ridges alternate across and
+# along the path, so each cell change meets the triangular end face of a ridge (0.16 m,
+# three wheel radii). A straight FTL body bridges them until a joint sticks on the last
+# face (tail near x = 2.4 m); the tail-to-head pitch wave of sec. II-F frees it.
+def _ramps(duration, **ftl_overrides):
+    terrain = build_terrain("crossing_ramps")
+    return terrain, _run(terrain, operators.make_program(operators.STRAIGHT, v=0.15), duration,
+                         **ftl_overrides)
+
+
+def test_crossing_ramps_stick_without_the_recovery_wave():
+    terrain, traj = _ramps(40.0)
+    assert _first_success(terrain, traj) is None
+    late = traj.t > 32.0
+    head = traj.axle_pos[late, 0, 0]
+    assert head.max() - head.min() < 0.02  # no progress for the last 8 s
+    assert np.abs(traj.torque_pitch[late]).sum(1).mean() > 10.0  # pushing against the stick
+
+
+def test_crossing_ramps_are_passed_with_the_recovery_wave():
+    terrain, traj = _ramps(50.0, auto_wave=True)
+    t = _first_success(terrain, traj)
+    print(f"crossing ramps with the recovery wave: passed at {t} s")
+    assert t is not None

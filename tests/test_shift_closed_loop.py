@@ -62,9 +62,10 @@ STEEP = ("physics/geometry: at h = 0.35 m the inclined module spans only w = 66 
 # behind, whose sensor rides on that part's vertical module (ray along the riser); the
 # parts used to wait for ever there and the robot drove their shapes off the steps (TORQUE
 # at 62.8 s). shift_machine.descent_wheels_on decides those wheels by proprioception.
-DOWN_SENSED = ("controller: sensed descent takes the drop when wheel c of the head part leaves "
-               "the landing; on 0.27 m treads (< 2L) the head is then over the next step down and "
-               "sees 0.47 m, out of the two-module range")
+# Sensed descent: wheel c of the head part leaves the landing when the head is already over
+# the step after next on 0.27 m treads (< 2L; it read 0.47 m and formed no part, then 0.34
+# and drove the part into the step: TORQUE). shift_operator.update_drop latches the first
+# settled drop read below axle 1 while that axle is on its tread.
 # Sensed, up: the riser under the head was measured from axle 3, the top of the previous
 # part's vertical module while that part waits at i = 3 (riser 2 read 0.31 m for 0.25 m);
 # shift_operator.reference_axle takes that part's wheel a then.
@@ -81,9 +82,11 @@ def test_short_treads_up_given():
     assert outcome("e_tread25", "given")[0] == Outcome.SUCCESS
 
 
-@pytest.mark.parametrize("mode", ["given", pytest.param("sensed", marks=pytest.mark.xfail(strict=True, reason=DOWN_SENSED))])
+@pytest.mark.parametrize("mode", ["given", "sensed"])
 def test_fig9b_down(mode):
-    assert outcome("b_down", mode)[0] == Outcome.SUCCESS
+    result, t, _ = outcome("b_down", mode)
+    print(f"Fig. 9(b) {mode}: {result.name} in {t:.1f} s")
+    assert result == Outcome.SUCCESS
 
 
 @pytest.mark.parametrize("mode", ["given", "sensed"])

@@ -227,3 +227,21 @@ def test_sensed_riser_reference_is_tread_j_minus_1():
     # Part before it at i = 3: axle 3 tops its vertical module; its wheel a, axle 2.
     assert ref([1, 3, 6], [F, W, W]) == 2
     assert ref([3, 6, 0], [W, W, I]) == 2
+
+
+def test_sensed_descent_latches_the_first_drop_seen_below_axle_1():
+    # Fig. 9(b) on 0.27 m treads (< 2L): by the time wheel c (axle 2) leaves the landing the
+    # head is over the step after next and reads both drops; the part must span the first.
+    p = params(stairs(direction="down"), operator="sensed", t_start=0.0)
+    ground = np.full(N + 1, REST)
+    first = ground.copy()
+    first[0] = REST + 0.25  # head past the nose, axle 1 still on the landing
+    both = ground.copy()
+    both[0], both[1:3] = REST + 0.47, AIR  # head over the next step down, axles 1, 2 past the nose
+    out = run(p, [ground] * 20 + [first] * 100 + [both] * 10)
+    st = out[-1][0]
+    assert int(st.slot_phase[0]) == sm.FORMING
+    assert abs(float(st.slot_h[0]) - (0.25 - 0.005)) < 0.005
+    # Without the first reading the out-of-range drop forms no part.
+    late = run(p, [ground] * 20 + [both] * 100)
+    assert int(late[-1][0].slot_phase[0]) == sm.IDLE
