@@ -45,7 +45,6 @@ class ShiftParams:
     debounce: jax.Array  # int: consecutive ticks a wheel condition must hold
     est_tol: jax.Array  # sensed: fast/slow average agreement that counts as settled [m]
     est_ticks: jax.Array  # int: ... for this many ticks
-    est_rate: jax.Array  # sensed: head height change rate when re-estimated [m/s]
     no_stage_distance: jax.Array  # sensed: no riser for this travel -> no next stage [m]
     stuck_time: jax.Array  # no slot event for this long -> STUCK [s]
     sat_time: jax.Array  # a pitch servo saturated this long with no event -> TORQUE [s]

@@ -73,7 +73,7 @@ def shift_params(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any],
         head_clearance=f(0.005), sensor_depth=f(r - range_at_rest(design)),
         body_below=f(e_body), ground_margin=f(GROUND_MARGIN),
         debounce=jnp.asarray(3, jnp.int32), est_tol=f(0.01),
-        est_ticks=jnp.asarray(10, jnp.int32), est_rate=f(0.1),
+        est_ticks=jnp.asarray(10, jnp.int32),
         no_stage_distance=f(4.0 * L), stuck_time=f(30.0), sat_time=f(5.0),
         stall_torque=f(design.joint_stall_torque), roll_limit=f(np.sin(np.radians(60.0))),
         t_max=f(cfg.get("t_max", np.inf)))

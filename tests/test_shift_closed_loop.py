@@ -76,10 +76,18 @@ def test_fig9a_up(mode):
     assert outcome("a_up", mode)[0] == Outcome.SUCCESS
 
 
-def test_short_treads_up_given():
+# Sensed, rises near L: the head raise (shift_machine.head_raise) tops risers up to about
+# L + r by itself, so the probe forms with the head already on the next tread and reads
+# the riser after it (9(d): 0.25 m for 0.185 m) and locks that; the part shaped for it never
+# gets wheel a onto its tread (STUCK, 45 s on 9(d), likewise on 0.20 m rises).
+NEAR_L = "controller: sensed probe after the head raise climbed a rise near L (see NEAR_L note)"
+
+
+@pytest.mark.parametrize("mode", ["given", pytest.param("sensed", marks=pytest.mark.xfail(strict=True, reason=NEAR_L))])
+def test_short_treads_up(mode):
     terrain, _ = CASES["e_tread25"]
     assert predicted_feasible(DESIGN, terrain)
-    assert outcome("e_tread25", "given")[0] == Outcome.SUCCESS
+    assert outcome("e_tread25", mode)[0] == Outcome.SUCCESS
 
 
 @pytest.mark.parametrize("mode", ["given", "sensed"])
@@ -98,10 +106,8 @@ def test_fig9c_steep(mode):
 # With 0.255 m treads (1.4 L) the head used to reach riser 3 while the part of riser 2 still
 # held modules 2-3 and deadlock there (no head slot until modules 1-2 are free, the pushed
 # head lifted wheel a); the head raise (shift_machine.head_raise) clears it.
-TEN_SENSED = "controller: sensed mode still fails on ten steps (not diagnosed)"
 
-
-@pytest.mark.parametrize("mode", ["given", pytest.param("sensed", marks=pytest.mark.xfail(strict=True, reason=TEN_SENSED))])
+@pytest.mark.parametrize("mode", ["given", pytest.param("sensed", marks=pytest.mark.xfail(strict=True, reason=NEAR_L))])
 def test_fig9d_ten_steps(mode):
     result, t, _ = outcome("d_ten", mode)
     print(f"Fig. 9(d) {mode}: {result.name} in {t:.1f} s (hardware: 205 s)")
