@@ -39,6 +39,11 @@ def check_placement(design: RobotDesign, terrain: Terrain) -> None:
             value = terrain.params[key]
             require(value >= need, key, f"{value:.2f} m must hold the whole robot ({need:.2f} m): "
                     f"success needs every axle on it")
+    if terrain.family == "l_corridor":  # the goal is leg 2 beyond the corner, every axle in it
+        span = design.n_modules * design.module_length
+        room = terrain.goal_hi[1] - terrain.goal_lo[1]
+        require(room >= span, "leg2", f"the goal past the corner ({room:.2f} m) is shorter than "
+                f"the robot's axle span ({span:.2f} m): success is out of reach")
     if terrain.clear_length:
         need = design.n_modules * design.module_length + design.wheel_radius
         field = "leg1" if terrain.family == "l_corridor" else "landing"

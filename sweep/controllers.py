@@ -17,7 +17,8 @@ from models.terrain.base import Terrain
 from sweep.episode import ControllerDef
 
 HEAD_CLEARANCE = 0.05  # the operator lifts the head axle this far above an obstacle's top [m]
-CORNER_RADIUS = 0.2  # default centreline radius of the L-corridor turn [m]
+CORNER_RADIUS = 0.2  # default centreline radius of the L-corridor turn [m]: unless the design
+# needs more (corner_radius)
 RISER_PRESS = -0.01  # the climb path runs this far inside the riser plane (< 0: 1 cm in front of it) [m]
 _OPERATORS = {"straight": operators.STRAIGHT, "turn": operators.TURN,
               "l_corridor": operators.L_CORRIDOR, "box_climb": operators.BOX}
@@ -74,6 +75,12 @@ def climb_program(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any], v:
                 relax_t0=cfg.get("relax_t0", tail_lifts), relax_duration=cfg.get("relax_duration", 5.0))
 
 
+def corner_radius(design: RobotDesign) -> float:
+    """Default L-corridor turn radius [m]: CORNER_RADIUS, or the tightest arc the yaw joints
+    can hold if that is wider; eq. (2) on an arc gives phi = 2 l / R <= yaw_limit."""
+    return max(CORNER_RADIUS, 2.0 * design.link_length / design.yaw_limit)
+
+
 def ftl_params(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any],
                control_dt: float) -> operators.ControllerParams:
     v = cfg.get("speed", 0.25)
@@ -85,7 +92,7 @@ def ftl_params(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any],
                     turn_start=cfg.get("turn_start", 0.0),
                     turn_length=cfg.get("turn_length", math.pi / 2 * cfg.get("turn_radius", 1.0)))
     elif kind == operators.L_CORRIDOR:
-        radius = cfg.get("turn_radius", CORNER_RADIUS)
+        radius = cfg.get("turn_radius", corner_radius(design))
         default_start = -radius - terrain.start_xy[0] if terrain.family == "l_corridor" else 0.0
         prog.update(turn_curvature=1.0 / radius, turn_start=cfg.get("turn_start", default_start))
     elif kind == operators.BOX:

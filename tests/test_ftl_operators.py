@@ -80,3 +80,20 @@ def test_box_through_controller_step_adapts_to_measured_pitch():
     np.testing.assert_allclose(ctl.psi[end], psi_m, atol=1e-5)
     assert np.all(np.asarray(ctl.wheel_speed[end - 1]) == 0.0)
     np.testing.assert_allclose(ctl.wheel_speed[end + 1], 0.1, rtol=1e-5)  # FTL resumes
+
+
+def test_l_corridor_turn_stays_inside_the_yaw_limit_for_long_modules():
+    """A turn tighter than 2 l / yaw_limit would command yaw angles past the joint limit."""
+    from models.robot.design import RobotDesign
+    from models.terrain.families import build_terrain
+    from sweep.controllers import CORNER_RADIUS, ftl_params
+
+    terrain = build_terrain("l_corridor", width=0.3)
+    for l in (0.06, 0.0905, 0.12, 0.13):
+        design = RobotDesign(link_length=l)
+        prog = ftl_params(design, terrain, {"operator": "l_corridor"}, 0.02).program
+        kappa = float(prog.turn_curvature)
+        assert 2.0 * l * kappa <= design.yaw_limit + 1e-6  # eq. (2) on an arc, |phi| = 2 l kappa
+        assert 1.0 / kappa >= CORNER_RADIUS - 1e-6
+        if l < 0.1:
+            assert abs(1.0 / kappa - CORNER_RADIUS) < 1e-6  # Table II's operator is unchanged

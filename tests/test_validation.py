@@ -72,6 +72,7 @@ def test_invalid_terrain_is_rejected_naming_the_field(family, params, field):
     ("stairs", {"direction": "down", "landing": 1.2}, "landing"),  # nor behind the start
     ("step", {"top_length": 1.0}, "top_length"),  # the goal cannot hold the robot
     ("l_corridor", {"leg1": 1.2}, "leg1"),
+    ("l_corridor", {"leg2": 1.7}, "leg2"),  # the goal past the corner is shorter than the robot
 ])
 def test_terrain_the_robot_cannot_be_placed_on_is_rejected(family, params, field):
     with pytest.raises(ParameterError) as err:
