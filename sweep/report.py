@@ -101,6 +101,7 @@ def plots(env: pd.DataFrame, out_dir: str) -> list[str]:
     import matplotlib.pyplot as plt
 
     written = []
+    hardware = paper_figures()["table_ii_mobility"]  # Table II, measured on the Table I design
     design_cols = [c for c in env.columns if c.startswith("design.") and env[c].nunique() > 1]
     for metric, part in env.groupby("metric"):
         for col in design_cols:
@@ -110,6 +111,9 @@ def plots(env: pd.DataFrame, out_dir: str) -> list[str]:
             ax.plot(series.index, series.values, "o-", label="simulated")
             if key in DESIGN_DEFAULTS:
                 ax.axvline(DESIGN_DEFAULTS[key], color="grey", ls="--", label="T2 Snake-3 (Table I)")
+                if metric in hardware:
+                    ax.plot([DESIGN_DEFAULTS[key]], [hardware[metric]], "r*", ms=11,
+                            label="paper (hardware)")
             ax.set_xlabel(key)
             ax.set_ylabel(f"{metric} [{part['unit'].iloc[0]}]")
             ax.legend()

@@ -107,3 +107,23 @@ def test_envelope_only_unknown_metric_exits_2_before_creating_the_folder(tmp_pat
     assert main(["envelope", "studies/table2.toml", "--out", str(out), "--only", "max_jump"]) == 2
     assert "max_jump" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_envelope_plot_marks_the_papers_hardware_point(tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    from sweep.report import plots
+
+    drawn = []
+    original = matplotlib.axes.Axes.plot
+
+    def spy(self, *args, **kwargs):
+        drawn.append((args, kwargs.get("label")))
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "plot", spy)
+    env = pd.DataFrame([{"metric": "min_l_path_width", "design.link_length": l, "value": v,
+                         "unit": "m", "rates": '{"0.2000": 1.0}'} for l, v in ((0.06, 0.2), (0.13, 0.24))])
+    plots(env, str(tmp_path))
+    points = [args for args, label in drawn if label == "paper (hardware)"]
+    assert points == [([0.0905], [0.25], "r*")]  # Table II's 0.25 m at Table I's link length
