@@ -61,3 +61,32 @@ def test_joint_holds_a_load_within_stall_and_sags_beyond_it():
     assert strong_torque > 1.0
     assert weak < np.radians(15.0)
     assert weak_torque > 0.9 * weak_design.joint_stall_torque
+
+
+def cantilever_torques(design: RobotDesign, k_max: int = 4) -> list[float]:
+    """Gravity torque [N m] at the pitch joint on axle k when modules 1..k hang straight
+    and level beyond it (the trench crossing), from the compiled model's body masses."""
+    import mujoco
+
+    scene = compile_scene(design, build_terrain("flat", distance=5.0))
+    m, lay = scene.model, scene.layout
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    bodies = np.arange(lay.body_head, m.nbody)
+    x, mass = d.xipos[bodies, 0], m.body_mass[bodies]
+    out = []
+    for k in range(1, k_max + 1):
+        arm = x - d.site_xpos[lay.site_axle[k], 0]
+        out.append(float((mass * 9.81 * np.clip(arm, 0.0, None)).sum()))
+    return out
+
+
+def test_trench_cantilever_torques_step_by_module_around_the_stall_torque():
+    """Why the trench limit comes in steps of L (README, Table II): with Table I's 8.4 N m
+    two free modules are easy, three need 93 % of the stall torque, four exceed 14 N m."""
+    design = RobotDesign()
+    t1, t2, t3, t4 = cantilever_torques(design)
+    assert t1 < t2 < t3 < t4
+    assert t2 < 0.5 * design.joint_stall_torque
+    assert 0.85 * design.joint_stall_torque < t3 < design.joint_stall_torque
+    assert t4 > 14.0
