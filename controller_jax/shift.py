@@ -123,7 +123,7 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
 
     # Operator estimate from the head's sensor (used by 'sensed').
     gh = so.head_ground(obs, theta, L, r, p.sensor_depth, so.reference_axle(st.slot_i, st.slot_phase))
-    op = so.update_estimate(st.op, gh, 0.3, 0.05, p.est_tol)
+    op = so.update_estimate(st.op, gh, p.est_tol)
 
     i, ph, t0, h, dl = st.slot_i, st.slot_phase, st.slot_t0, st.slot_h, st.slot_dl
     tt = (t - t0) / p.t_psi
@@ -163,8 +163,7 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
     # part holds it (forming or waiting at i = 1, axle 1 is the top of the vertical module).
     g1 = so.head_ground(obs, theta, L, r, p.sensor_depth, 1)
     head_part = jnp.any((ph != sm.IDLE) & (i == 1))
-    op = so.update_drop(op, g1, on_dn[1] & ~head_part & p.down, 0.3, 0.05, p.est_tol,
-                        p.est_ticks, L)
+    op = so.update_drop(op, g1, on_dn[1] & ~head_part & p.down, p.est_tol, p.est_ticks, L)
     start = sm.start_condition(i, ph, jnp.where(p.down, on_dn, on_db), off_db, p.down,
                                jnp.where(p.down, a_dn, a_on)) & running
     dl_down = jax.vmap(descent_forward, (None, None, None, 0, None, None))(

@@ -66,13 +66,22 @@ def head_ground(obs, theta, L, r, sensor_depth, ref=3):
     return z[0] - clr[0] - (z[ref] - r)
 
 
-def update_estimate(st: OperatorState, g, alpha_fast, alpha_slow, tol):
+ALPHA_FAST, ALPHA_SLOW = 0.3, 0.05  # per-tick gains of the fast and slow averages
+
+
+def settle(fast, slow, stable, x, ok, tol):
+    """Fast and slow averages of ``x`` where ``ok`` (else kept), and the count of
+    consecutive ticks they agree within ``tol`` (reset on a miss or a disagreement)."""
+    f = jnp.where(ok, fast + ALPHA_FAST * (x - fast), fast)
+    s = jnp.where(ok, slow + ALPHA_SLOW * (x - slow), slow)
+    n = jnp.where(ok & (jnp.abs(f - s) < tol), jnp.minimum(stable + 1, 1000), 0)
+    return f, s, n
+
+
+def update_estimate(st: OperatorState, g, tol):
     """Averages of the head's ground height; a miss (NaN) keeps the old averages."""
-    ok = jnp.isfinite(g)
-    gf = jnp.where(ok, st.g_fast + alpha_fast * (g - st.g_fast), st.g_fast)
-    gs = jnp.where(ok, st.g_slow + alpha_slow * (g - st.g_slow), st.g_slow)
-    stable = jnp.where(ok & (jnp.abs(gf - gs) < tol), st.stable + 1, 0)
-    return st.replace(g_fast=gf, g_slow=gs, stable=jnp.minimum(stable, 1000))
+    gf, gs, stable = settle(st.g_fast, st.g_slow, st.stable, g, jnp.isfinite(g), tol)
+    return st.replace(g_fast=gf, g_slow=gs, stable=stable)
 
 
 def riser_in_range(h, L):
@@ -80,13 +89,10 @@ def riser_in_range(h, L):
     return (h > 0.8 * L) & (h < 2.0 * L + 0.02)
 
 
-def update_drop(st: OperatorState, g1, axle1_on, alpha_fast, alpha_slow, tol, ticks, L):
+def update_drop(st: OperatorState, g1, axle1_on, tol, ticks, L):
     """Descent: latch the first settled drop ``-g1`` (head ground below axle 1) in the
     two-module range, counted only while axle 1 stands on its tread; a latch holds."""
     ok = jnp.isfinite(g1) & axle1_on
-    d = -jnp.where(ok, g1, 0.0)
-    df = jnp.where(ok, st.d_fast + alpha_fast * (d - st.d_fast), st.d_fast)
-    ds = jnp.where(ok, st.d_slow + alpha_slow * (d - st.d_slow), st.d_slow)
-    stable = jnp.where(ok & (jnp.abs(df - ds) < tol), jnp.minimum(st.d_stable + 1, 1000), 0)
+    df, ds, stable = settle(st.d_fast, st.d_slow, st.d_stable, -jnp.where(ok, g1, 0.0), ok, tol)
     latch = (st.drop <= 0.0) & (stable >= ticks) & riser_in_range(df, L)
     return st.replace(d_fast=df, d_slow=ds, d_stable=stable, drop=jnp.where(latch, df, st.drop))

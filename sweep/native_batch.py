@@ -6,7 +6,6 @@ control tick for the whole batch. Ended episodes are no longer stepped.
 """
 from __future__ import annotations
 
-
 import jax
 import numpy as np
 from mujoco.batch import Batch

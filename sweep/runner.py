@@ -140,7 +140,6 @@ class ChunkRunner:
                             *[m for m, _ in parts])
 
 
-
 Execute = Callable[..., Iterator[tuple[Chunk, pd.DataFrame]]]
 
 
