@@ -57,13 +57,20 @@ def bench_mjx(study, n: int) -> dict:
     from sweep.model_stack import stack_models
     from sweep.mjx_rollout import batch_rollout, readout, shard
 
+    start = time.perf_counter()
     specs, controller = _specs(study, n)
     group = build_group(specs, controller, study.duration, study.control_dt)
     model, axes = stack_models([s.model for s in group.scenes])
     model, params = shard(model, axes, group.params)
+    build_s = time.perf_counter() - start  # host side: n MjSpec compiles, stacking, transfer
+    print(f"mjx {n}: models built and placed in {build_s:.1f} s", file=sys.stderr, flush=True)
     start = time.perf_counter()  # compile ahead of time, so the timed run is the run alone
     run = batch_rollout(group.program, group.substeps, axes).lower(model, params).compile()
     compile_s = time.perf_counter() - start
+    print(f"mjx {n}: compiled in {compile_s:.1f} s", file=sys.stderr, flush=True)
+    # The first call pays one-time device setup (on an H100, 256 x 0.2 s episodes took
+    # 16.6 s, ~1.5k steps/s); time a second, identical call, as bench_physics does.
+    jax.block_until_ready(run(model, params))
     start = time.perf_counter()
     metrics = jax.block_until_ready(run(model, params))
     wall = time.perf_counter() - start
@@ -81,7 +88,7 @@ def bench_mjx(study, n: int) -> dict:
         out = tick_fn(params, carry, r, False)
     jax.block_until_ready(out)
     tick_s = (time.perf_counter() - t0) / 20
-    return {"backend": "mjx", "batch": n, "wall_s": wall, "compile_s": compile_s,
+    return {"backend": "mjx", "batch": n, "wall_s": wall, "build_s": build_s, "compile_s": compile_s,
             "episodes_per_s": n / wall, "steps_per_s": steps / wall,
             "peak_bytes_per_episode": stats.get("peak_bytes_in_use", 0) / n,
             "controller_share": tick_s / (wall / group.program.n_ticks),

@@ -152,13 +152,21 @@ def _param_values(df: pd.DataFrame, metric: Metric) -> pd.Series:
     return col.astype(float)
 
 
+# Metrics whose range has a floor the method itself sets: a staircase lower than one module
+# is outside the shift's range (eqs. 6-10 assume L <= h), not an easier case that failed.
+_FLOORED = {"max_stair_rise"}
+
+
 def _contiguous(rates: pd.Series, metric: Metric) -> float:
     """The boundary with every easier value tested also at >= min_rate: where success
     rates are not monotone (one lucky climb above a failed height) this is the
-    conservative reading, `value` the optimistic one."""
+    conservative reading, `value` the optimistic one. For a floored metric the run of
+    successes starts at the first success."""
     value = math.nan
     for v, r in (rates.items() if metric.kind == "max" else reversed(list(rates.items()))):
         if r < metric.min_rate:
+            if metric.name in _FLOORED and math.isnan(value):
+                continue
             break
         value = float(v)
     return value

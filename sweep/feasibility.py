@@ -10,6 +10,7 @@ from __future__ import annotations
 import ast
 import os
 
+import numpy as np
 import pandas as pd
 
 
@@ -50,6 +51,30 @@ def feasibility_table(rows: pd.DataFrame) -> pd.DataFrame:
                     "neither": int((~p & ~c).sum()),
                     "agreement_pct": round(100.0 * float((p == c).mean()), 1),
                     "climbs_all": bool(c.all())})
+    return pd.DataFrame(out)
+
+
+def predicted_rise_range(rows: pd.DataFrame, step: float = 0.001) -> pd.DataFrame:
+    """Per design and tread, the risers eq. (11) accepts on a `step` grid over [0, 2L]:
+    `eq11_windows` (every accepted interval; Delta_a's hump can split it in two),
+    `eq11_min_rise` and `eq11_max_rise` (the first window, from the lowest accepted riser
+    up: what a max_stair_rise search from below meets; NaN where none)."""
+    from controller_jax.shift_stairs import climbable
+    from models.robot.design import RobotDesign
+
+    names = [c for c in rows.columns if c.startswith("design.")]
+    out = []
+    for key, _ in rows.groupby(names + ["tread"]):
+        design = RobotDesign(**{c.split(".", 1)[1]: v for c, v in zip(names, key[:-1])})
+        L, r, e = design.module_length, design.wheel_radius, design.body_height / 2
+        hs = np.arange(step, 2.0 * L + step / 2, step)
+        ok = np.asarray(climbable(L, r, e, hs, key[-1])[0]).astype(int)
+        edges = np.flatnonzero(np.diff(np.r_[0, ok, 0]))  # window starts and ends + 1
+        windows = [(hs[a], hs[b - 1]) for a, b in zip(edges[::2], edges[1::2])]
+        first = windows[0] if windows else (np.nan, np.nan)
+        out.append({**dict(zip(names, key[:-1])), "tread": key[-1],
+                    "eq11_min_rise": float(first[0]), "eq11_max_rise": float(first[1]),
+                    "eq11_windows": ", ".join(f"{a:.3f}-{b:.3f}" for a, b in windows)})
     return pd.DataFrame(out)
 
 

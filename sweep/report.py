@@ -45,7 +45,10 @@ def _row(metric: str, paper: float, sim: float, unit: str, contiguous: float = m
             "unit": unit, "diff_pct": diff}
 
 
-def tables(env: pd.DataFrame, robot_length: float = 1.729) -> tuple[pd.DataFrame, pd.DataFrame]:
+def tables(env: pd.DataFrame, robot_length: float = 1.729,
+           stair_tread: float | None = None) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Tables II and III; the stair slope is atan(rise / tread) on the tread the stair
+    episodes ran on (`stair_tread`; the paper's 0.25 m when not given)."""
     fig = paper_figures()
     by_metric = _nominal(env).groupby("metric")
     nominal = by_metric["value"].first()
@@ -57,7 +60,7 @@ def tables(env: pd.DataFrame, robot_length: float = 1.729) -> tuple[pd.DataFrame
     paper3 = fig["table_iii_comparison"]["t2_snake_3"]
     step = float(nominal.get("max_step_with_riser", math.nan))
     rise = float(nominal.get("max_stair_rise", math.nan))
-    tread = paper3[5]
+    tread = paper3[5] if stair_tread is None else stair_tread
     rows3 = []
     if "max_step_with_riser" in nominal:
         rows3 += [_row("max_step_with_riser", paper3[1], step, "m",
@@ -94,7 +97,9 @@ def _others_markdown() -> str:
     return "\n".join(lines) + "\n"
 
 
-def plots(env: pd.DataFrame, out_dir: str) -> list[str]:
+def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> list[str]:
+    """PNGs of every envelope; `eq11` (feasibility.predicted_rise_range) adds the riser
+    range eq. (11) accepts to the max_stair_rise plots."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -109,6 +114,10 @@ def plots(env: pd.DataFrame, out_dir: str) -> list[str]:
             fig, ax = plt.subplots(figsize=(5, 3.5))
             series = part.groupby(col)["value"].mean().sort_index()
             ax.plot(series.index, series.values, "o-", label="simulated")
+            if metric == "max_stair_rise" and eq11 is not None and col in eq11:
+                band = eq11.groupby(col)[["eq11_min_rise", "eq11_max_rise"]].mean().sort_index()
+                ax.plot(band.index, band["eq11_max_rise"], "k--", label="eq. (11) highest riser")
+                ax.plot(band.index, band["eq11_min_rise"], "k:", label="eq. (11) lowest riser")
             if key in DESIGN_DEFAULTS:
                 ax.axvline(DESIGN_DEFAULTS[key], color="grey", ls="--", label="T2 Snake-3 (Table I)")
                 if metric in hardware:
@@ -163,10 +172,17 @@ def _stored_runs(out_dir: str) -> pd.DataFrame:
 def write_report(out_dir: str, provenance: str = "") -> list[str]:
     """The tables and plots of an envelope folder (OUT/envelopes.csv) and, for every
     staircase episode stored under OUT, eq. (11) against simulation."""
-    from sweep.feasibility import write_feasibility
+    from sweep.feasibility import predicted_rise_range, stair_rows, write_feasibility
 
     note = provenance or "Simulated with snakesweep; paper values from Tanaka et al. (hardware)."
-    written = write_feasibility(_stored_runs(out_dir), out_dir, provenance)
+    runs = _stored_runs(out_dir)
+    written = write_feasibility(runs, out_dir, provenance)
+    stairs = stair_rows(runs)
+    eq11 = predicted_rise_range(stairs) if len(stairs) else None
+    if eq11 is not None:
+        keep = [c for c in eq11.columns if not c.startswith("design.") or eq11[c].nunique() > 1]
+        eq11[keep].round(4).to_csv(os.path.join(out_dir, "eq11_rise_range.csv"), index=False)
+        written.append(os.path.join(out_dir, "eq11_rise_range.csv"))
     path = os.path.join(out_dir, "envelopes.csv")
     if not os.path.exists(path):
         if not written:
@@ -174,8 +190,12 @@ def write_report(out_dir: str, provenance: str = "") -> list[str]:
                                     f"staircase episodes to report")
         return written
     env = pd.read_csv(path)
-    written += plots(env, out_dir)
-    t2, t3 = tables(env)
+    written += plots(env, out_dir, eq11)
+    treads = stairs["tread"].unique() if len(stairs) else []
+    if len(treads) > 1:
+        raise ValueError(f"{out_dir}: staircases with treads {sorted(treads)}; the Table III "
+                         f"slope needs one tread")
+    t2, t3 = tables(env, stair_tread=float(treads[0]) if len(treads) else None)
     for name, df, title, extra in (("table2", t2, "Table II: basic mobility", ""),
                                    ("table3", t3, "Table III: step climbing", _others_markdown())):
         if len(df):

@@ -92,6 +92,9 @@ def test_report_tables_compare_with_the_paper(tmp_path):
     t3 = t3.set_index("metric")
     assert t3.loc["step_pct_of_length", "simulated"] == pytest.approx(100 * 0.927 / 1.729)
     assert t3.loc["max_stair_deg", "simulated"] == pytest.approx(45.0)
+    # on the study's own tread, not the paper's 0.25 m: 0.25 m rises on 0.30 m treads
+    t3_30 = tables(env, stair_tread=0.30)[1].set_index("metric")
+    assert t3_30.loc["max_stair_deg", "simulated"] == pytest.approx(39.806, abs=1e-3)
     env.to_csv(tmp_path / "envelopes.csv", index=False)
     written = write_report(str(tmp_path), "test run")
     csv = pd.read_csv(tmp_path / "table2.csv")
@@ -127,3 +130,16 @@ def test_envelope_plot_marks_the_papers_hardware_point(tmp_path, monkeypatch):
     plots(env, str(tmp_path))
     points = [args for args, label in drawn if label == "paper (hardware)"]
     assert points == [([0.0905], [0.25], "r*")]  # Table II's 0.25 m at Table I's link length
+
+
+def test_stair_contiguous_boundary_starts_at_the_first_climbed_rise():
+    # Rises under one module fail by design (eqs. 6-10: L <= h), so they do not end the run.
+    pattern = {0.09: {0.10: [0, 0], 0.15: [0, 0], 0.20: [1, 1], 0.25: [1, 1], 0.26: [0, 0],
+                      0.27: [1, 0]}}
+    stairs = _rows(pattern).rename(columns={"terrain.height": "terrain.rises"})
+    stairs["terrain.rises"] = stairs["terrain.rises"].map(lambda h: f"({h}, {h}, {h})")
+    b = boundaries(stairs, _metric("max_stair_rise", "rise")).iloc[0]
+    assert b["value"] == pytest.approx(0.27) and b["contiguous"] == pytest.approx(0.25)
+    # a step that fails at its easiest height has no contiguous boundary
+    b = boundaries(_rows(pattern), _metric()).iloc[0]
+    assert pd.isna(b["contiguous"])

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from sweep.feasibility import feasibility_table, stair_rows, write_feasibility
+from sweep.feasibility import feasibility_table, predicted_rise_range, stair_rows, write_feasibility
 
 
 def _df():
@@ -32,3 +32,27 @@ def test_report_files_and_nothing_without_stairs(tmp_path):
                                                               "feasibility.png"]
     assert "| 0.08 |" in (tmp_path / "feasibility.md").read_text()
     assert write_feasibility(_df().iloc[-1:], str(tmp_path / "none")) == []
+
+
+def test_predicted_rise_range_brackets_eq11_for_the_table_i_design():
+    import dataclasses
+
+    from controller_jax.shift_stairs import climbable
+    from models.robot.design import RobotDesign
+
+    d = RobotDesign()
+    row = {f"design.{f.name}": getattr(d, f.name) for f in dataclasses.fields(d)}
+    rows = pd.DataFrame([{**row, "tread": 0.30}, {**row, "design.link_length": 0.13, "tread": 0.30},
+                         {**row, "design.link_length": 0.10, "tread": 0.30}])
+    got = predicted_rise_range(rows).set_index("design.link_length")
+    L, r, e = d.module_length, d.wheel_radius, d.body_height / 2
+    lo, hi = got.loc[d.link_length, ["eq11_min_rise", "eq11_max_rise"]]
+    assert abs(lo - L) <= 1e-3 and 0.34 < hi < 0.35  # h >= L; Fig. 6(c) h_max = 0.347 m
+    assert bool(climbable(L, r, e, hi, 0.30)[0]) and not bool(climbable(L, r, e, hi + 1e-3, 0.30)[0])
+    # L = 0.26 m: no riser leaves L + Delta_a on a 0.30 m tread
+    assert got.loc[0.13, ["eq11_min_rise", "eq11_max_rise"]].isna().all()
+    # L = 0.20 m: Delta_a's hump (the face meets the nose) splits the accepted risers in two;
+    # the range is the lower window, the one a search from below meets
+    assert got.loc[0.10, "eq11_windows"].count("-") == 2
+    hi10 = got.loc[0.10, "eq11_max_rise"]
+    assert 0.25 < hi10 < 0.27 and not bool(climbable(0.2, r, e, hi10 + 1e-3, 0.30)[0])
