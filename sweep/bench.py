@@ -5,7 +5,9 @@ The benchmark study's episodes are replicated to each batch size (trial seeds di
 sensor noise, when enabled, differs). Every episode runs its full duration: the bench
 episodes do not end early, so the work per episode is fixed. Printed columns:
 episodes/s, physics steps/s, compile time, peak device memory per episode, the
-controller's share of a control tick, and the outcome agreement with native MuJoCo.
+controller's share of a control tick, and the outcome agreement with native MuJoCo; the
+JSON lines (--json) add the host-side model build time (build_s). Each MJX batch runs
+twice, a warm-up call and the timed one (results/bench/NOTES.md says why).
 """
 from __future__ import annotations
 
@@ -68,8 +70,8 @@ def bench_mjx(study, n: int) -> dict:
     run = batch_rollout(group.program, group.substeps, axes).lower(model, params).compile()
     compile_s = time.perf_counter() - start
     print(f"mjx {n}: compiled in {compile_s:.1f} s", file=sys.stderr, flush=True)
-    # The first call pays one-time device setup (on an H100, 256 x 0.2 s episodes took
-    # 16.6 s, ~1.5k steps/s); time a second, identical call, as bench_physics does.
+    # The first call carries a large fixed cost on GPU (NOTES.md); time a second,
+    # identical call, as bench_physics does.
     jax.block_until_ready(run(model, params))
     start = time.perf_counter()
     metrics = jax.block_until_ready(run(model, params))
@@ -150,7 +152,8 @@ def table(rows: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="sweep bench", description=__doc__)
     p.add_argument("study", nargs="?", default="studies/bench.toml")
-    p.add_argument("--mjx-batches", default="1024,4096,16384")
+    p.add_argument("--mjx-batches", default="1024,4096,16384",
+                   help="MJX batch sizes; each runs twice (warm-up, then timed)")
     p.add_argument("--native-batch", type=int, default=64)
     p.add_argument("--threads", type=int, default=os.cpu_count())
     p.add_argument("--json", help="append each row as a JSON line to this file")

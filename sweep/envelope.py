@@ -153,19 +153,30 @@ def _param_values(df: pd.DataFrame, metric: Metric) -> pd.Series:
 
 
 # Metrics whose range has a floor the method itself sets: a staircase lower than one module
-# is outside the shift's range (eqs. 6-10 assume L <= h), not an easier case that failed.
+# (L = 2 * link_length) is outside the shift's range (eqs. 6-10 assume L <= h), not an
+# easier case that failed.
 _FLOORED = {"max_stair_rise"}
 
 
-def _contiguous(rates: pd.Series, metric: Metric) -> float:
+def _floor(part: pd.DataFrame, metric: Metric) -> float:
+    if metric.name not in _FLOORED:
+        return -math.inf
+    if "design.link_length" in part:
+        return 2.0 * float(part["design.link_length"].iloc[0])
+    from models.robot.design import RobotDesign
+
+    return RobotDesign().module_length
+
+
+def _contiguous(rates: pd.Series, metric: Metric, floor: float = -math.inf) -> float:
     """The boundary with every easier value tested also at >= min_rate: where success
     rates are not monotone (one lucky climb above a failed height) this is the
-    conservative reading, `value` the optimistic one. For a floored metric the run of
-    successes starts at the first success."""
+    conservative reading, `value` the optimistic one. Failures below `floor` do not
+    end the run (_FLOORED)."""
     value = math.nan
     for v, r in (rates.items() if metric.kind == "max" else reversed(list(rates.items()))):
         if r < metric.min_rate:
-            if metric.name in _FLOORED and math.isnan(value):
+            if v < floor - 1e-9 and math.isnan(value):
                 continue
             break
         value = float(v)
@@ -187,7 +198,7 @@ def boundaries(df: pd.DataFrame, metric: Metric) -> pd.DataFrame:
         else:
             good = rates[rates >= metric.min_rate].index
             value = float(good.max() if metric.kind == "max" else good.min()) if len(good) else math.nan
-        contiguous = _contiguous(rates, metric) if metric.kind != "speed" else value
+        contiguous = _contiguous(rates, metric, _floor(part, metric)) if metric.kind != "speed" else value
         out.append({**dict(zip(keys, design)), "metric": metric.name, "value": value,
                     "contiguous": contiguous,
                     "unit": metric.unit, "trials": int(part["trial"].nunique()),
@@ -202,9 +213,11 @@ RunFn = Callable[[Study, str], None]
 def run_envelopes(path: str, out_dir: str, run: RunFn,
                   only: list[str] | None = None) -> pd.DataFrame:
     """Run every metric of an envelope file (or those named in `only`; coarse, then fine
-    passes) into out_dir and write out_dir/envelopes.csv. `run(study, folder)` runs one
+    passes) into out_dir and write out_dir/envelopes.csv, which also keeps the boundaries
+    of the file's other metrics already stored there. `run(study, folder)` runs one
     study (resumably)."""
     _, metrics = load_envelopes(path)
+    all_metrics = list(metrics)
     if only:
         unknown = sorted(set(only) - {m.name for m in metrics})
         if unknown:
@@ -212,7 +225,11 @@ def run_envelopes(path: str, out_dir: str, run: RunFn,
                              f"(it has {[m.name for m in metrics]})")
         metrics = [m for m in metrics if m.name in only]
     os.makedirs(out_dir, exist_ok=True)  # only once the request is known to be good
-    results = []
+    # Metrics of the file left out by `only` keep their rows in envelopes.csv, recomputed
+    # from what is stored for them (a metric never run has no rows).
+    results = {m.name: boundaries(_stored(os.path.join(out_dir, m.name)), m)
+               for m in all_metrics
+               if m not in metrics and _stored_folders(os.path.join(out_dir, m.name))}
     for metric in metrics:
         base = os.path.join(out_dir, metric.name)
         values = _grid(metric.lo, metric.hi, metric.step) if metric.step else None
@@ -233,10 +250,25 @@ def run_envelopes(path: str, out_dir: str, run: RunFn,
                         if part.empty:
                             continue
                     frames += _refine(metric, path, base, values, keys, b, part, f"{tag}{k}", run)
-        results.append(boundaries(pd.concat(frames, ignore_index=True), metric))
-    table = pd.concat(results, ignore_index=True)
+        results[metric.name] = boundaries(pd.concat(frames, ignore_index=True), metric)
+    table = pd.concat([results[m.name] for m in all_metrics if m.name in results],
+                      ignore_index=True)
     table.to_csv(os.path.join(out_dir, "envelopes.csv"), index=False)
     return table
+
+
+def _stored_folders(base: str) -> list[str]:
+    """The pass folders (coarse, fine*) holding stored results under a metric's folder."""
+    from sweep.storage import MANIFEST
+
+    if not os.path.isdir(base):
+        return []
+    return [os.path.join(base, d) for d in sorted(os.listdir(base))
+            if os.path.isfile(os.path.join(base, d, MANIFEST))]
+
+
+def _stored(base: str) -> pd.DataFrame:
+    return pd.concat([load_results(f) for f in _stored_folders(base)], ignore_index=True)
 
 
 def _refine(metric: Metric, path: str, base: str, values: list[float], keys: list[str],

@@ -3,7 +3,8 @@
 
 `feasibility_table(df)` counts, per design, the four cells (predicted yes/no x climbed
 yes/no); `write_feasibility(rows, out_dir)` writes feasibility.md/.csv and a scatter of
-rise against tread, one panel per design, marker = simulated, colour = predicted.
+rise against tread, one panel per design, marker = simulated, colour = predicted;
+`predicted_rise_range(rows)` the risers eq. (11) accepts per design and tread.
 """
 from __future__ import annotations
 
@@ -58,13 +59,14 @@ def predicted_rise_range(rows: pd.DataFrame, step: float = 0.001) -> pd.DataFram
     """Per design and tread, the risers eq. (11) accepts on a `step` grid over [0, 2L]:
     `eq11_windows` (every accepted interval; Delta_a's hump can split it in two),
     `eq11_min_rise` and `eq11_max_rise` (the first window, from the lowest accepted riser
-    up: what a max_stair_rise search from below meets; NaN where none)."""
+    up: what a max_stair_rise search from below meets; NaN where none). Staircases are
+    taken as uniform: `tread` is the first one (stair_rows), as in the envelope stairs."""
     from controller_jax.shift_stairs import climbable
     from models.robot.design import RobotDesign
 
-    names = [c for c in rows.columns if c.startswith("design.")]
+    names = [c for c in rows.columns if c.startswith("design.")]  # every field: RobotDesign(**)
     out = []
-    for key, _ in rows.groupby(names + ["tread"]):
+    for key, _ in rows.groupby(names + ["tread"], dropna=False):
         design = RobotDesign(**{c.split(".", 1)[1]: v for c, v in zip(names, key[:-1])})
         L, r, e = design.module_length, design.wheel_radius, design.body_height / 2
         hs = np.arange(step, 2.0 * L + step / 2, step)

@@ -4,7 +4,9 @@ Reads OUT/envelopes.csv (written by `sweep envelope`) and the paper's hardware f
 (sweep/paper_figures.toml, a copy of the reference file), and writes into OUT:
 table2.md/.csv and table3.md/.csv (metric, paper, simulated, unit, diff_pct) when the
 envelopes hold their metrics, envelope plots against every design parameter that varies,
-success-rate curves, and a heat map when two design parameters vary.
+success-rate curves, and a heat map when two design parameters vary; for staircase
+episodes, eq. (11) against simulation (feasibility.md/.csv/.png) and the risers eq. (11)
+accepts per design (eq11_rise_range.csv, also drawn on the max_stair_rise plots).
 """
 from __future__ import annotations
 
@@ -115,9 +117,11 @@ def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> 
             series = part.groupby(col)["value"].mean().sort_index()
             ax.plot(series.index, series.values, "o-", label="simulated")
             if metric == "max_stair_rise" and eq11 is not None and col in eq11:
-                band = eq11.groupby(col)[["eq11_min_rise", "eq11_max_rise"]].mean().sort_index()
-                ax.plot(band.index, band["eq11_max_rise"], "k--", label="eq. (11) highest riser")
-                ax.plot(band.index, band["eq11_min_rise"], "k:", label="eq. (11) lowest riser")
+                for tread, t_part in eq11.groupby("tread"):  # one pair of lines per tread
+                    band = t_part.groupby(col)[["eq11_min_rise", "eq11_max_rise"]].mean().sort_index()
+                    on = f" ({tread:g} m tread)" if eq11["tread"].nunique() > 1 else ""
+                    ax.plot(band.index, band["eq11_max_rise"], "k--", label=f"eq. (11) highest riser{on}")
+                    ax.plot(band.index, band["eq11_min_rise"], "k:", label=f"eq. (11) lowest riser{on}")
             if key in DESIGN_DEFAULTS:
                 ax.axvline(DESIGN_DEFAULTS[key], color="grey", ls="--", label="T2 Snake-3 (Table I)")
                 if metric in hardware:
@@ -169,33 +173,44 @@ def _stored_runs(out_dir: str) -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
 
 
+def stair_tread(env: pd.DataFrame, stairs: pd.DataFrame) -> float | None:
+    """The one tread the envelope's max_stair_rise ran on, which the Table III slope
+    atan(rise / tread) needs; None (the paper's tread) without that metric or without
+    stored staircase episodes."""
+    if "max_stair_rise" not in set(env["metric"]) or not len(stairs):
+        return None
+    treads = sorted(float(t) for t in stairs["tread"].unique())
+    if len(treads) != 1:
+        raise ValueError(f"max_stair_rise needs staircases of one tread to give a slope; "
+                         f"the stored staircases have treads {treads}")
+    return treads[0]
+
+
 def write_report(out_dir: str, provenance: str = "") -> list[str]:
     """The tables and plots of an envelope folder (OUT/envelopes.csv) and, for every
-    staircase episode stored under OUT, eq. (11) against simulation."""
+    staircase episode stored under OUT, eq. (11) against simulation (feasibility.*) and
+    the risers eq. (11) accepts per design and tread (eq11_rise_range.csv)."""
     from sweep.feasibility import predicted_rise_range, stair_rows, write_feasibility
 
     note = provenance or "Simulated with snakesweep; paper values from Tanaka et al. (hardware)."
     runs = _stored_runs(out_dir)
-    written = write_feasibility(runs, out_dir, provenance)
     stairs = stair_rows(runs)
+    path = os.path.join(out_dir, "envelopes.csv")
+    env = pd.read_csv(path) if os.path.exists(path) else None
+    tread = stair_tread(env, stairs) if env is not None else None  # checked before any write
+    written = write_feasibility(runs, out_dir, provenance)
     eq11 = predicted_rise_range(stairs) if len(stairs) else None
     if eq11 is not None:
         keep = [c for c in eq11.columns if not c.startswith("design.") or eq11[c].nunique() > 1]
         eq11[keep].round(4).to_csv(os.path.join(out_dir, "eq11_rise_range.csv"), index=False)
         written.append(os.path.join(out_dir, "eq11_rise_range.csv"))
-    path = os.path.join(out_dir, "envelopes.csv")
-    if not os.path.exists(path):
+    if env is None:
         if not written:
             raise FileNotFoundError(f"{out_dir}: neither envelopes.csv (sweep envelope) nor "
                                     f"staircase episodes to report")
         return written
-    env = pd.read_csv(path)
     written += plots(env, out_dir, eq11)
-    treads = stairs["tread"].unique() if len(stairs) else []
-    if len(treads) > 1:
-        raise ValueError(f"{out_dir}: staircases with treads {sorted(treads)}; the Table III "
-                         f"slope needs one tread")
-    t2, t3 = tables(env, stair_tread=float(treads[0]) if len(treads) else None)
+    t2, t3 = tables(env, stair_tread=tread)
     for name, df, title, extra in (("table2", t2, "Table II: basic mobility", ""),
                                    ("table3", t3, "Table III: step climbing", _others_markdown())):
         if len(df):

@@ -157,9 +157,11 @@ def _spec_diff(old: dict, new: dict) -> list[str]:
 class Store:
     """An open output folder. `done` holds the ids of chunks already on disk."""
 
-    def __init__(self, out_dir: Path, header: dict, done: dict[str, dict]):
+    def __init__(self, out_dir: Path, header: dict, done: dict[str, dict],
+                 resume_note: dict | None = None):
         self.out_dir, self.header = out_dir, header
         self.entries = dict(done)
+        self._resume_note = resume_note  # written before this session's first chunk
 
     @property
     def done(self) -> set[str]:
@@ -182,6 +184,9 @@ class Store:
             _atomic_write(self.out_dir / name, lambda f: frame.to_parquet(f, index=False))
             entry = {"kind": "chunk", "chunk": chunk_id, "file": name, "rows": len(frame),
                      "episodes": int(frame["episode_id"].nunique())}
+            if self._resume_note is not None:
+                _append_line(self.manifest_path, self._resume_note)
+                self._resume_note = None
             _append_line(self.manifest_path, entry)
         except OSError as e:
             raise StorageError(f"{self.out_dir}: cannot write chunk {chunk_id} "
@@ -269,14 +274,15 @@ def _resume(out: Path, new: dict) -> Store:
     for stale in out.glob(".*.tmp-*"):  # left by a process killed mid-write: never data
         stale.unlink(missing_ok=True)
     # Cut a torn last line so the next append starts on a line of its own, and note who
-    # resumed (versions and device may differ from the header's).
+    # resumed (versions and device may differ from the header's) with the first chunk it
+    # adds: a resume with nothing left to run leaves the manifest as it was.
     with open(out / MANIFEST, "r+b") as f:
         f.truncate(good)
         f.flush()
         os.fsync(f.fileno())
-    _append_line(out / MANIFEST, {"kind": "resume", "created": new["created"],
-                                  "device": new["device"], "versions": new["versions"]})
-    return Store(out, old, chunks)
+    note = {"kind": "resume", "created": new["created"], "device": new["device"],
+            "versions": new["versions"]}
+    return Store(out, old, chunks, note)
 
 
 def load_results(out_dir: str | os.PathLike) -> pd.DataFrame:

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+import os
 
 import pandas as pd
 import pytest
@@ -140,6 +141,58 @@ def test_stair_contiguous_boundary_starts_at_the_first_climbed_rise():
     stairs["terrain.rises"] = stairs["terrain.rises"].map(lambda h: f"({h}, {h}, {h})")
     b = boundaries(stairs, _metric("max_stair_rise", "rise")).iloc[0]
     assert b["value"] == pytest.approx(0.27) and b["contiguous"] == pytest.approx(0.25)
+    # a failure at a rise of L = 0.18 m or more before the first climb does end it
+    late = stairs.copy()
+    late.loc[late["terrain.rises"] == "(0.2, 0.2, 0.2)", "outcome"] = "stuck"
+    b = boundaries(late, _metric("max_stair_rise", "rise")).iloc[0]
+    assert pd.isna(b["contiguous"]) and b["value"] == pytest.approx(0.27)
     # a step that fails at its easiest height has no contiguous boundary
     b = boundaries(_rows(pattern), _metric()).iloc[0]
     assert pd.isna(b["contiguous"])
+
+
+def test_stair_slope_needs_the_one_tread_of_the_stair_metric():
+    from sweep.report import stair_tread
+
+    env = pd.DataFrame([{"metric": "max_stair_rise", "value": 0.25}])
+    assert stair_tread(env, pd.DataFrame({"tread": [0.3, 0.3]})) == 0.3
+    with pytest.raises(ValueError, match="one tread"):
+        stair_tread(env, pd.DataFrame({"tread": [0.25, 0.3]}))
+    # without the stair metric no tread is asked for, whatever staircases are stored
+    speed = pd.DataFrame([{"metric": "propulsion_speed", "value": 0.28}])
+    assert stair_tread(speed, pd.DataFrame({"tread": [0.25, 0.3]})) is None
+
+
+def _fake_run(study, folder):
+    """A stand-in for the simulator: success by a fixed rule per terrain, stored like a
+    real run (and resumed: a folder already stored is left alone)."""
+    from sweep.storage import open_store
+    from sweep.study import episodes
+
+    if os.path.exists(os.path.join(folder, "manifest.jsonl")):
+        return
+    store = open_store(folder, study, "fake", "none", 10_000)
+    rows = []
+    for ep in episodes(study):
+        t = ep.instance.terrain
+        ok = {"trench": lambda: t["width"] <= 0.44, "step": lambda: t["height"] <= 0.66,
+              "l_corridor": lambda: t["width"] >= 0.21}.get(t["family"], lambda: True)()
+        rows.append({"episode_id": ep.episode_id, "trial": ep.trial,
+                     **{f"terrain.{k}": v for k, v in t.items() if not isinstance(v, (list, tuple))},
+                     "outcome": "success" if ok else "stuck", "progress": 2.0,
+                     "time_to_success": 7.0})
+    store.write_chunk("all", pd.DataFrame(rows))
+
+
+def test_envelope_only_keeps_the_other_metrics_rows(tmp_path):
+    from sweep.envelope import run_envelopes
+
+    out = str(tmp_path / "t2")
+    full = run_envelopes("studies/table2.toml", out, _fake_run)
+    assert full.set_index("metric").loc["max_trench_width", "value"] == pytest.approx(0.44)
+    os.remove(os.path.join(out, "envelopes.csv"))
+    again = run_envelopes("studies/table2.toml", out, _fake_run, only=["propulsion_speed"])
+    # every stored metric is still in envelopes.csv, in the file's order, same values
+    pd.testing.assert_frame_equal(again, full)
+    assert len(pd.read_csv(os.path.join(out, "envelopes.csv"))) == len(full)
+    assert list(again["metric"]) == list(full["metric"]) and len(set(full["metric"])) == 5

@@ -53,6 +53,6 @@ def test_predicted_rise_range_brackets_eq11_for_the_table_i_design():
     assert got.loc[0.13, ["eq11_min_rise", "eq11_max_rise"]].isna().all()
     # L = 0.20 m: Delta_a's hump (the face meets the nose) splits the accepted risers in two;
     # the range is the lower window, the one a search from below meets
-    assert got.loc[0.10, "eq11_windows"].count("-") == 2
+    assert got.loc[0.10, "eq11_windows"] == "0.200-0.261, 0.369-0.383"
     hi10 = got.loc[0.10, "eq11_max_rise"]
     assert 0.25 < hi10 < 0.27 and not bool(climbable(0.2, r, e, hi10 + 1e-3, 0.30)[0])

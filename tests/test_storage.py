@@ -116,6 +116,18 @@ def test_resume_after_a_kill_gives_the_uninterrupted_rows(tmp_path):
                                   reference.sort_values(key).reset_index(drop=True))
     lines = (out / "manifest.jsonl").read_text().splitlines()
     assert all(json.loads(line) for line in lines)  # the torn line was cut, not kept
+    kinds = [json.loads(line)["kind"] for line in lines]
+    assert kinds.count("resume") == 1 and kinds[kinds.index("resume") + 1] == "chunk"
+
+
+def test_a_resume_with_nothing_left_leaves_the_manifest_as_it_was(tmp_path):
+    s = study()
+    out = tmp_path / "out"
+    run(out, s)
+    before = (out / "manifest.jsonl").read_bytes()
+    store = run(out, s, resume=True)
+    assert store.done == {c.chunk_id for c in plan_chunks(episodes(s), 3)}
+    assert (out / "manifest.jsonl").read_bytes() == before
 
 
 def test_resume_with_a_changed_study_is_refused_naming_the_change(tmp_path):
