@@ -1,10 +1,12 @@
 """Success envelopes: for each design, the boundary of success on one terrain parameter.
 
 An envelope file (TOML) lists metrics; each is a study of its own (its [metric.*] tables
-are a study's tables) plus the terrain parameter to sweep. A metric runs in two passes:
-a coarse grid over the whole range, then, for each group of designs sharing a coarse
-boundary, a fine grid at `resolution` between that boundary and the next coarse value.
-Each pass is an ordinary resumable sweep under OUT/<metric>/. Every boundary comes with
+are a study's tables) plus the terrain parameter to sweep. A metric runs a coarse grid
+over the whole range, then, for each group of designs sharing a boundary, a fine grid at
+`resolution` between that boundary and the next coarse value; `refine = [step, ...]`
+puts passes at falling intermediate steps in between, each over the bracket the pass
+before left (fewer episodes when the coarse grid is wide). Each pass is an ordinary
+resumable sweep under OUT/<metric>/. Every boundary comes with
 its success-rate curve over the randomised trials (rate >= `min_rate` counts as success).
 """
 from __future__ import annotations
@@ -35,8 +37,8 @@ METRICS = {
     "min_l_path_width": ("m", "min"),
     "max_stair_rise": ("m", "max"),
 }
-_KEYS = {"name", "parameter", "coarse", "resolution", "min_rate", "study", "design", "terrain",
-         "controller", "episode", "physics", "randomize"}
+_KEYS = {"name", "parameter", "coarse", "refine", "resolution", "min_rate", "study", "design",
+         "terrain", "controller", "episode", "physics", "randomize"}
 # Design keys whose study unit is SI, so a fine pass can list designs by their stored values.
 _SI_DESIGN = {"n_modules", "link_length", "wheel_radius", "track_width", "total_mass",
               "joint_stall_torque", "wheel_stall_torque", "friction", "body_height"}
@@ -52,6 +54,12 @@ class Metric:
     resolution: float
     min_rate: float
     tables: dict[str, dict[str, Any]]  # the study's tables, without the swept parameter
+    refine: tuple[float, ...] = ()  # intermediate steps between coarse step and resolution
+
+    @property
+    def levels(self) -> tuple[float, ...]:
+        """The steps of the passes after the coarse one, the last at `resolution`."""
+        return self.refine + (self.resolution,)
 
     @property
     def unit(self) -> str:
@@ -95,8 +103,16 @@ def load_envelopes(path: str | os.PathLike) -> tuple[str, list[Metric]]:
         res = float(m.get("resolution", step))
         if step and not 0 < res <= step:
             raise _err(file, f"{where}.resolution", "must lie in (0, coarse step]")
+        refine = m.get("refine", [])
+        if not isinstance(refine, list) or not all(isinstance(x, (int, float)) for x in refine):
+            raise _err(file, f"{where}.refine", "a list of steps [m], e.g. [0.05]")
+        refine = tuple(float(x) for x in refine)
+        chain = (step,) + refine + (res,)
+        if refine and not all(a > b for a, b in zip(chain, chain[1:])):
+            raise _err(file, f"{where}.refine", f"steps must fall from the coarse step {step:g} "
+                       f"to the resolution {res:g}, got {list(refine)}")
         metric = Metric(m["name"], m.get("parameter", ""), lo, hi, step, res,
-                        float(m.get("min_rate", 0.5)), tables)
+                        float(m.get("min_rate", 0.5)), tables, refine)
         _study(metric, _grid(lo, hi, step) if step else None, file)  # validate before running
         metrics.append(metric)
     if not metrics:
@@ -236,20 +252,29 @@ def run_envelopes(path: str, out_dir: str, run: RunFn,
         run(_study(metric, values, path), os.path.join(base, "coarse"))
         frames = [load_results(os.path.join(base, "coarse"))]
         if metric.kind in ("max", "min") and metric.resolution < metric.step:
-            coarse = boundaries(frames[0], metric)
             keys = _design_keys(frames[0], metric)
-            # Refine above the optimistic boundary (folders fine{k}) and, where the success
-            # rates are not monotone, above the contiguous one too (fine-c{k}).
-            for column, tag in (("value", "fine"), ("contiguous", "fine-c")):
-                groups = coarse.groupby(column, dropna=False)
-                for k, (b, part) in enumerate(groups):
-                    if math.isnan(b):
-                        continue
-                    if column == "contiguous":
-                        part = part[part["contiguous"] != part["value"]]
-                        if part.empty:
+            # One pass per level: each refines the bracket the last one left (its step
+            # wide) above the optimistic boundary (folders fine{k}) and, where the success
+            # rates are not monotone, above the contiguous one too (fine-c{k}). Intermediate
+            # levels are tagged by their number (fine1.{k}), the last keeps plain fine{k}.
+            prev = metric.step
+            for n, level in enumerate(metric.levels):
+                last = n == len(metric.levels) - 1
+                prefix = "" if last else f"{n + 1}."
+                sofar = pd.concat(frames, ignore_index=True)
+                bounds = boundaries(sofar, metric)
+                for column, tag in (("value", "fine"), ("contiguous", "fine-c")):
+                    for k, (b, part) in enumerate(bounds.groupby(column, dropna=False)):
+                        if math.isnan(b):
                             continue
-                    frames += _refine(metric, path, base, values, keys, b, part, f"{tag}{k}", run)
+                        if column == "contiguous":
+                            part = part[part["contiguous"] != part["value"]]
+                            if part.empty:
+                                continue
+                        tested = _tested(sofar, metric, keys, part)
+                        frames += _refine(metric, path, base, tested, keys, b, part,
+                                          f"{tag}{prefix}{k}", run, prev, level)
+                prev = level
         results[metric.name] = boundaries(pd.concat(frames, ignore_index=True), metric)
     table = pd.concat([results[m.name] for m in all_metrics if m.name in results],
                       ignore_index=True)
@@ -271,12 +296,26 @@ def _stored(base: str) -> pd.DataFrame:
     return pd.concat([load_results(f) for f in _stored_folders(base)], ignore_index=True)
 
 
-def _refine(metric: Metric, path: str, base: str, values: list[float], keys: list[str],
-            b: float, part: pd.DataFrame, tag: str, run: RunFn) -> list[pd.DataFrame]:
-    """Run the values between coarse boundary b and the next coarse value, at resolution."""
-    edge = b + metric.step if metric.kind == "max" else b - metric.step
+def _tested(df: pd.DataFrame, metric: Metric, keys: list[str], part: pd.DataFrame) -> set[float]:
+    """The swept values already run for every design of `part` (a group of boundaries)."""
+    v = _param_values(df, metric).round(6)
+    if not keys:
+        return set(v)
+    sets = []
+    for _, row in part.iterrows():
+        mine = np.logical_and.reduce([np.isclose(df[c], row[c]) for c in keys])
+        sets.append(set(v[mine]))
+    return set.intersection(*sets) if sets else set()
+
+
+def _refine(metric: Metric, path: str, base: str, values: set[float], keys: list[str],
+            b: float, part: pd.DataFrame, tag: str, run: RunFn, width: float,
+            step: float) -> list[pd.DataFrame]:
+    """Run the values between boundary b and b +- width (the last pass's step) at `step`,
+    leaving out those already run (`values`)."""
+    edge = b + width if metric.kind == "max" else b - width
     lo, hi = sorted((b, edge))
-    fine = [v for v in _grid(lo, hi, metric.resolution) if metric.lo <= v <= metric.hi
+    fine = [v for v in _grid(lo, hi, step) if metric.lo <= v <= metric.hi
             and not any(abs(v - c) < 1e-9 for c in values)]
     if not fine:
         return []

@@ -196,3 +196,46 @@ def test_envelope_only_keeps_the_other_metrics_rows(tmp_path):
     pd.testing.assert_frame_equal(again, full)
     assert len(pd.read_csv(os.path.join(out, "envelopes.csv"))) == len(full)
     assert list(again["metric"]) == list(full["metric"]) and len(set(full["metric"])) == 5
+
+
+TRENCH = """
+[envelope]
+name = "t"
+[[metric]]
+name = "max_trench_width"
+parameter = "width"
+coarse = {{ min = 0.30, max = 0.80, step = 0.10 }}
+{refine}
+resolution = 0.01
+[metric.terrain]
+family = "trench"
+[metric.controller]
+kind = "ftl"
+operator = "straight"
+[metric.episode]
+duration = 30.0
+"""
+
+
+def test_refine_levels_narrow_the_bracket_with_fewer_episodes(tmp_path):
+    from sweep.envelope import run_envelopes
+
+    counts = {}
+    for name, refine in (("one", ""), ("two", "refine = [0.05]")):
+        path = tmp_path / f"{name}.toml"
+        path.write_text(TRENCH.format(refine=refine))
+        out = tmp_path / name
+        env = run_envelopes(str(path), str(out), _fake_run)
+        assert env.loc[0, "value"] == pytest.approx(0.44)  # the fake's true boundary
+        counts[name] = int(env.loc[0, "episodes"])
+        folders = sorted(os.listdir(out / "max_trench_width"))
+        assert folders == (["coarse", "fine0"] if name == "one" else ["coarse", "fine0", "fine1.0"])
+    # coarse 0.3-0.8 (6), then 0.41-0.49 (9) | 0.45 (1), then 0.41-0.44 (4)
+    assert counts == {"one": 15, "two": 11}
+
+
+def test_refine_steps_must_fall_to_the_resolution(tmp_path):
+    path = tmp_path / "bad.toml"
+    path.write_text(TRENCH.format(refine="refine = [0.005]"))
+    with pytest.raises(StudyError, match="refine"):
+        load_envelopes(str(path))
