@@ -28,7 +28,8 @@ from sweep.study import Study, StudyError, loads_study
 from sweep.toml_write import dumps
 
 # metric -> (unit, kind): kind "max"/"min" is a boundary on the swept parameter, "speed"
-# the mean ground speed of the successful episodes.
+# the mean ground speed of the episodes that kept driving (success, or timeout: a slow
+# design still on its way when the episode ends is a speed measurement, not a failure).
 METRICS = {
     "propulsion_speed": ("m/s", "speed"),
     "max_trench_width": ("m", "max"),
@@ -209,8 +210,10 @@ def boundaries(df: pd.DataFrame, metric: Metric) -> pd.DataFrame:
         design = design if isinstance(design, tuple) else (design,)
         rates = part.groupby("_v")["_ok"].mean().sort_index()
         if metric.kind == "speed":
-            ok = part[part["outcome"] == "success"]
-            value = float((ok["progress"] / ok["time_to_success"]).mean()) if len(ok) else math.nan
+            ok = part[part["outcome"].isin(["success", "timeout"])]
+            t = ok["time_to_success"].where(ok["outcome"] == "success",
+                                            ok.get("t_end", math.nan))
+            value = float((ok["progress"] / t).mean()) if len(ok) else math.nan
         else:
             good = rates[rates >= metric.min_rate].index
             value = float(good.max() if metric.kind == "max" else good.min()) if len(good) else math.nan

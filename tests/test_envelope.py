@@ -60,6 +60,20 @@ def test_min_boundary_and_none_climbed():
     assert pd.isna(b.loc[0.10, "value"])
 
 
+def test_speed_counts_timeouts_still_driving_but_not_failures():
+    m = Metric("propulsion_speed", "", 0.0, 0.0, 0.0, 0.0, 0.5,
+               {"design": {"wheel_radius": [0.03, 0.05]}})
+    df = pd.DataFrame([
+        {"design.wheel_radius": 0.05, "outcome": "success", "progress": 2.0, "time_to_success": 7.0, "t_end": 7.0},
+        {"design.wheel_radius": 0.05, "outcome": "fell", "progress": 0.5, "time_to_success": float("nan"), "t_end": 3.0},
+        # a slow design still on its way at the end of the episode: 3.42 m in 20 s
+        {"design.wheel_radius": 0.03, "outcome": "timeout", "progress": 3.42, "time_to_success": float("nan"), "t_end": 20.0},
+    ]).assign(trial=0)
+    b = boundaries(df, m).set_index("design.wheel_radius")
+    assert b.loc[0.05, "value"] == pytest.approx(2.0 / 7.0)  # the fall is left out
+    assert b.loc[0.03, "value"] == pytest.approx(0.171)
+
+
 def test_envelope_file_errors_name_the_metric_key(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('[[metric]]\nname = "max_trench_width"\nparameter = "width"\n'
