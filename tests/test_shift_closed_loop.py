@@ -33,8 +33,8 @@ CASES = {
 }
 
 
-# One topology each, and one start pose: run_group's mujoco.batch.Batch starts every sim at
-# the first model's qpos0 (set_models keeps it), which would put the descent behind its landing.
+# Cases grouped by topology (one mujoco.batch run each; make_batch resets every sim to its
+# own model's start pose, so a group may mix start poses).
 GROUPS = (("a_up", "c_steep", "e_tread25"), ("b_down",), ("d_ten",), ("x_short_tread",))
 
 
