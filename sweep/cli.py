@@ -77,6 +77,14 @@ def _envelope(args: argparse.Namespace) -> int:
 
     load_envelopes(args.file)  # every metric's study is validated before anything runs
     only = args.only.split(",") if args.only else None
+    if args.plan:
+        from sweep.envelope import plan
+
+        table = plan(args.file, only)
+        print(table.to_string(index=False))
+        print(f"total: {int(table.coarse_episodes.sum() + table.refine_episodes_max.sum())} "
+              f"episodes at most, {table.sim_s_max.sum() / 3600:.1f} h simulated at most")
+        return 0
     out = args.out or os.path.join("results", "runs", os.path.splitext(os.path.basename(args.file))[0])
 
     def run(study, folder):
@@ -130,6 +138,8 @@ def main(argv: list[str] | None = None) -> int:
     env.add_argument("--backend", choices=("mjx", "mujoco"), default="mjx")
     env.add_argument("--chunk-size", type=int)
     env.add_argument("--only", help="comma-separated metric names: run just these")
+    env.add_argument("--plan", action="store_true",
+                     help="print the episodes each metric needs at most, run nothing")
     env.set_defaults(func=_envelope)
     rep = sub.add_parser("report", help="tables II/III and envelope plots from OUT/envelopes.csv")
     rep.add_argument("out")

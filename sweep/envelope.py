@@ -285,6 +285,35 @@ def run_envelopes(path: str, out_dir: str, run: RunFn,
     return table
 
 
+def plan(path: str, only: list[str] | None = None) -> pd.DataFrame:
+    """What running an envelope file costs, before running it: per metric, the designs,
+    the coarse pass's episodes and the most the refine passes can add (one bracket per
+    design and level, the optimistic boundary only), and the simulated time that is
+    at most [s] (episodes end early on success or failure)."""
+    from sweep.study import episodes
+
+    rows = []
+    for m in load_envelopes(path)[1]:
+        if only and m.name not in only:
+            continue
+        values = _grid(m.lo, m.hi, m.step) if m.step else None
+        study = _study(m, values, path)
+        coarse = len(episodes(study))
+        trials = study.trials
+        designs = coarse // (trials * (len(values) if values else 1))
+        refine, prev = 0, m.step
+        if m.kind in ("max", "min") and m.resolution < m.step:
+            for level in m.levels:  # new grid points of (b, b + prev] at level: the far
+                n = int(math.floor(prev / level + 1e-9))  # end was run when it is on the grid
+                exact = abs(n * level - prev) < 1e-9
+                refine += designs * trials * (n - 1 if exact else n)
+                prev = level
+        rows.append({"metric": m.name, "designs": designs, "trials": trials,
+                     "coarse_episodes": coarse, "refine_episodes_max": refine,
+                     "sim_s_max": (coarse + refine) * study.duration})
+    return pd.DataFrame(rows)
+
+
 def _stored_folders(base: str) -> list[str]:
     """The pass folders (coarse, fine*) holding stored results under a metric's folder."""
     from sweep.storage import MANIFEST

@@ -246,6 +246,22 @@ def test_refine_levels_narrow_the_bracket_with_fewer_episodes(tmp_path):
         assert folders == (["coarse", "fine0"] if name == "one" else ["coarse", "fine0", "fine1.0"])
     # coarse 0.3-0.8 (6), then 0.41-0.49 (9) | 0.45 (1), then 0.41-0.44 (4)
     assert counts == {"one": 15, "two": 11}
+    # the plan's bound is met exactly here: one design, one bracket per level
+    from sweep.envelope import plan
+
+    for name, n in counts.items():
+        p = plan(str(tmp_path / f"{name}.toml")).iloc[0]
+        assert p["coarse_episodes"] + p["refine_episodes_max"] == n
+        assert p["sim_s_max"] == n * 30.0
+
+
+def test_envelope_plan_runs_nothing(tmp_path, capsys):
+    from sweep.cli import main
+
+    out = tmp_path / "out"
+    assert main(["envelope", "studies/design_space.toml", "--out", str(out), "--plan"]) == 0
+    text = capsys.readouterr().out
+    assert "56000 episodes at most" in text and not out.exists()
 
 
 def test_refine_steps_must_fall_to_the_resolution(tmp_path):
