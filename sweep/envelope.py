@@ -23,7 +23,7 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 
-from sweep.storage import load_results
+from sweep.storage import load_results, load_tree
 from sweep.study import Study, StudyError, loads_study
 from sweep.toml_write import dumps
 
@@ -246,9 +246,13 @@ def run_envelopes(path: str, out_dir: str, run: RunFn,
     os.makedirs(out_dir, exist_ok=True)  # only once the request is known to be good
     # Metrics of the file left out by `only` keep their rows in envelopes.csv, recomputed
     # from what is stored for them (a metric never run has no rows).
-    results = {m.name: boundaries(_stored(os.path.join(out_dir, m.name)), m)
-               for m in all_metrics
-               if m not in metrics and _stored_folders(os.path.join(out_dir, m.name))}
+    results = {}
+    for m in all_metrics:
+        if m in metrics:
+            continue
+        stored = load_tree(os.path.join(out_dir, m.name))
+        if len(stored):
+            results[m.name] = boundaries(stored, m)
     for metric in metrics:
         base = os.path.join(out_dir, metric.name)
         values = _grid(metric.lo, metric.hi, metric.step) if metric.step else None
@@ -303,29 +307,15 @@ def plan(path: str, only: list[str] | None = None) -> pd.DataFrame:
         designs = coarse // (trials * (len(values) if values else 1))
         refine, prev = 0, m.step
         if m.kind in ("max", "min") and m.resolution < m.step:
-            for level in m.levels:  # new grid points of (b, b + prev] at level: the far
-                n = int(math.floor(prev / level + 1e-9))  # end was run when it is on the grid
-                exact = abs(n * level - prev) < 1e-9
-                refine += designs * trials * (n - 1 if exact else n)
+            for level in m.levels:  # _refine's grid over a bracket prev wide, less its
+                ends = (0.0, prev)  # ends: the boundary and the far end were already run
+                fresh = [v for v in _grid(*ends, level) if min(abs(v - e) for e in ends) > 1e-9]
+                refine += designs * trials * len(fresh)
                 prev = level
         rows.append({"metric": m.name, "designs": designs, "trials": trials,
                      "coarse_episodes": coarse, "refine_episodes_max": refine,
                      "sim_s_max": (coarse + refine) * study.duration})
     return pd.DataFrame(rows)
-
-
-def _stored_folders(base: str) -> list[str]:
-    """The pass folders (coarse, fine*) holding stored results under a metric's folder."""
-    from sweep.storage import MANIFEST
-
-    if not os.path.isdir(base):
-        return []
-    return [os.path.join(base, d) for d in sorted(os.listdir(base))
-            if os.path.isfile(os.path.join(base, d, MANIFEST))]
-
-
-def _stored(base: str) -> pd.DataFrame:
-    return pd.concat([load_results(f) for f in _stored_folders(base)], ignore_index=True)
 
 
 def _tested(df: pd.DataFrame, metric: Metric, keys: list[str], part: pd.DataFrame) -> set[float]:

@@ -165,14 +165,6 @@ def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> 
     return written
 
 
-def _stored_runs(out_dir: str) -> pd.DataFrame:
-    """Every episode row stored under out_dir (a run folder or an envelope's folders)."""
-    from sweep.storage import MANIFEST, load_results
-
-    frames = [load_results(root) for root, _, files in sorted(os.walk(out_dir)) if MANIFEST in files]
-    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
-
-
 def stair_tread(env: pd.DataFrame, stairs: pd.DataFrame) -> float | None:
     """The one tread the envelope's max_stair_rise ran on, which the Table III slope
     atan(rise / tread) needs; None (the paper's tread) without that metric or without
@@ -191,9 +183,10 @@ def write_report(out_dir: str, provenance: str = "") -> list[str]:
     staircase episode stored under OUT, eq. (11) against simulation (feasibility.*) and
     the risers eq. (11) accepts per design and tread (eq11_rise_range.csv)."""
     from sweep.feasibility import predicted_rise_range, stair_rows, write_feasibility
+    from sweep.storage import load_tree
 
     note = provenance or "Simulated with snakesweep; paper values from Tanaka et al. (hardware)."
-    runs = _stored_runs(out_dir)
+    runs = load_tree(out_dir)
     stairs = stair_rows(runs)
     path = os.path.join(out_dir, "envelopes.csv")
     env = pd.read_csv(path) if os.path.exists(path) else None

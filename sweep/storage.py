@@ -299,3 +299,10 @@ def load_results(out_dir: str | os.PathLike) -> pd.DataFrame:
     if not frames:
         return pd.DataFrame()
     return pd.concat(frames, ignore_index=True)
+
+
+def load_tree(out_dir: str | os.PathLike) -> pd.DataFrame:
+    """The rows of every run stored under `out_dir` (itself or any folder below holding a
+    manifest: an envelope's pass folders); empty when there is none."""
+    frames = [load_results(root) for root, _, files in sorted(os.walk(out_dir)) if MANIFEST in files]
+    return pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
