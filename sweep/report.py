@@ -4,13 +4,15 @@ Reads OUT/envelopes.csv (written by `sweep envelope`) and the paper's hardware f
 (sweep/paper_figures.toml, a copy of the reference file), and writes into OUT:
 table2.md/.csv and table3.md/.csv (metric, paper, simulated, unit, diff_pct) when the
 envelopes hold their metrics, envelope plots against every design parameter that varies,
-success-rate curves, and a heat map when two design parameters vary; for staircase
+success-rate curves, and a heat map for each pair of design parameters that vary (with three
+or more, the others held at the grid value nearest Table I, as on the line plots); for staircase
 episodes, eq. (11) against simulation (feasibility.md/.csv/.png) and the risers eq. (11)
 accepts per design (eq11_rise_range.csv, also drawn on the max_stair_rise plots).
 """
 from __future__ import annotations
 
 import importlib.resources
+import itertools
 import json
 import math
 import os
@@ -99,6 +101,27 @@ def _others_markdown() -> str:
     return "\n".join(lines) + "\n"
 
 
+def through_hardware(part: pd.DataFrame, design_cols: list[str],
+                     keep: tuple[str, ...]) -> tuple[pd.DataFrame, dict[str, float]]:
+    """The rows of `part` whose design columns other than `keep` are held at the grid
+    value nearest the Table I design (the grid's median for a key Table I lacks), and
+    those held values: a slice of a design space through the paper's robot."""
+    mask = np.ones(len(part), bool)
+    held = {}
+    for c in design_cols:
+        if c in keep:
+            continue
+        grid = np.sort(part[c].unique())
+        target = DESIGN_DEFAULTS.get(c.split(".", 1)[1], float(np.median(grid)))
+        held[c] = float(grid[np.abs(grid - target).argmin()])
+        mask &= np.isclose(part[c].to_numpy(float), held[c])
+    return part[mask], held
+
+
+def _held_title(held: dict[str, float]) -> str:
+    return "held at " + ", ".join(f"{c.split('.', 1)[1]} = {v:g}" for c, v in held.items())
+
+
 def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> list[str]:
     """PNGs of every envelope; `eq11` (feasibility.predicted_rise_range) adds the riser
     range eq. (11) accepts to the max_stair_rise plots."""
@@ -114,8 +137,15 @@ def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> 
         for col in design_cols:
             key = col.split(".", 1)[1]
             fig, ax = plt.subplots(figsize=(5, 3.5))
-            series = part.groupby(col)["value"].mean().sort_index()
-            ax.plot(series.index, series.values, "o-", label="simulated")
+            line, held = through_hardware(part, design_cols, (col,))
+            series = line.groupby(col)["value"].mean().sort_index()
+            if held:  # a design space: the line through Table I, the band over the rest
+                spread = part.groupby(col)["value"].agg(["min", "max"]).sort_index()
+                ax.fill_between(spread.index, spread["min"], spread["max"], color="C0",
+                                alpha=0.2, label="range over the other parameters")
+                ax.set_title(_held_title(held), fontsize=8)
+            ax.plot(series.index, series.values, "o-",
+                    label="simulated, others at Table I" if held else "simulated")
             if metric == "max_stair_rise" and eq11 is not None and col in eq11:
                 for tread, t_part in eq11.groupby("tread"):  # one pair of lines per tread
                     band = t_part.groupby(col)[["eq11_min_rise", "eq11_max_rise"]].mean().sort_index()
@@ -129,7 +159,7 @@ def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> 
                             label="paper (hardware)")
             ax.set_xlabel(key)
             ax.set_ylabel(f"{metric} [{part['unit'].iloc[0]}]")
-            ax.legend()
+            ax.legend(fontsize=7)
             fig.tight_layout()
             path = os.path.join(out_dir, f"{metric}_vs_{key}.png")
             fig.savefig(path, dpi=110)
@@ -148,17 +178,29 @@ def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> 
         fig.savefig(path, dpi=110)
         plt.close(fig)
         written.append(path)
-        if len(design_cols) == 2:
-            grid = part.pivot_table(index=design_cols[0], columns=design_cols[1], values="value")
+        for a, b in itertools.combinations(design_cols, 2):
+            cut, held = through_hardware(part, design_cols, (a, b))
+            grid = cut.pivot_table(index=a, columns=b, values="value")
             fig, ax = plt.subplots(figsize=(5, 4))
             im = ax.imshow(grid.values, origin="lower", aspect="auto")
-            ax.set_xticks(range(len(grid.columns)), [f"{c:.3g}" for c in grid.columns])
+            ax.set_xticks(range(len(grid.columns)), [f"{c:.3g}" for c in grid.columns],
+                          rotation=45)
             ax.set_yticks(range(len(grid.index)), [f"{c:.3g}" for c in grid.index])
-            ax.set_xlabel(design_cols[1])
-            ax.set_ylabel(design_cols[0])
-            fig.colorbar(im, label=metric)
+            ka, kb = a.split(".", 1)[1], b.split(".", 1)[1]
+            if ka in DESIGN_DEFAULTS and kb in DESIGN_DEFAULTS:  # the grid cell nearest it
+                ax.plot([np.abs(grid.columns - DESIGN_DEFAULTS[kb]).argmin()],
+                        [np.abs(grid.index - DESIGN_DEFAULTS[ka]).argmin()], "r*", ms=12,
+                        label="T2 Snake-3 (Table I)")
+                ax.legend(loc="upper left", fontsize=7)
+            ax.set_xlabel(kb)
+            ax.set_ylabel(ka)
+            if held:
+                ax.set_title(_held_title(held), fontsize=8)
+            fig.colorbar(im, label=f"{metric} [{part['unit'].iloc[0]}]")
             fig.tight_layout()
-            path = os.path.join(out_dir, f"{metric}_heatmap.png")
+            name = f"{metric}_heatmap.png" if len(design_cols) == 2 else \
+                f"{metric}_heatmap_{ka}_{kb}.png"
+            path = os.path.join(out_dir, name)
             fig.savefig(path, dpi=110)
             plt.close(fig)
             written.append(path)

@@ -10,6 +10,7 @@ import collections
 import dataclasses
 import sys
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Callable, Iterable, Iterator
 
 import jax
@@ -114,18 +115,23 @@ class ChunkRunner:
         self.fits: int | None = None  # the largest piece known to fit, once one did not
         self._mjx = MjxRunner() if backend == "mjx" else None
 
-    def _run(self, chunk: Chunk, pad: int) -> Metrics:
-        group = build_chunk(self.study, chunk, pad_to=pad)
+    def _run(self, chunk: Chunk, pad: int, group: Group | None = None) -> Metrics:
+        if group is None:
+            group = build_chunk(self.study, chunk, pad_to=pad)
         if self.backend == "mujoco":
             from sweep.native_batch import run_group
             return run_group(group, nthread=self.nthread)
         return self._mjx(group, (chunk.group, pad))
 
-    def __call__(self, chunk: Chunk) -> Metrics:
+    def __call__(self, chunk: Chunk, built: Group | None = None) -> Metrics:
+        """Run a chunk; `built` is the chunk already built at this runner's pad (it is used
+        only while no smaller piece size is known)."""
         n = len(chunk.episodes)
         if self.fits is None or n <= self.fits:
             try:
-                return self._run(chunk, self.pad if self.fits is None else padded(self.fits, self.backend))
+                if self.fits is None:
+                    return self._run(chunk, self.pad, built)
+                return self._run(chunk, padded(self.fits, self.backend))
             except Exception as e:  # noqa: BLE001 - only allocation failures are handled
                 if not out_of_memory(e) or n == 1:
                     raise
@@ -145,10 +151,22 @@ Execute = Callable[..., Iterator[tuple[Chunk, pd.DataFrame]]]
 
 def execute_local(study: Study, chunks: list[Chunk], backend: str, pad: int,
                   log: Callable[[str], None] | None = None) -> Iterator[tuple[Chunk, pd.DataFrame]]:
-    """Run chunks one after the other in this process, yielding each one's rows."""
+    """Run chunks one after the other in this process, yielding each one's rows. On the
+    native backend the next chunk is built on a second thread while this one steps
+    (mujoco.batch steps without the GIL; building 256 trench episodes took 2.0 s beside
+    their 13.6 s run on the 16-core GPU host)."""
     runner = ChunkRunner(study, backend, pad, log)
-    for chunk in chunks:
-        yield chunk, rows(chunk, runner(chunk))
+    if backend != "mujoco" or len(chunks) < 2:
+        for chunk in chunks:
+            yield chunk, rows(chunk, runner(chunk))
+        return
+    with ThreadPoolExecutor(max_workers=1) as pool:
+        following = pool.submit(build_chunk, study, chunks[0], pad)
+        for i, chunk in enumerate(chunks):
+            built = following.result()
+            if i + 1 < len(chunks):
+                following = pool.submit(build_chunk, study, chunks[i + 1], pad)
+            yield chunk, rows(chunk, runner(chunk, built))
 
 
 def run_study(study: Study, out_dir: str, backend: str = "mjx", resume: bool = False,

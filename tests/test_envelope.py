@@ -269,3 +269,34 @@ def test_refine_steps_must_fall_to_the_resolution(tmp_path):
     path.write_text(TRENCH.format(refine="refine = [0.005]"))
     with pytest.raises(StudyError, match="refine"):
         load_envelopes(str(path))
+
+
+def test_design_space_plots_slice_through_the_table_i_design(tmp_path, monkeypatch):
+    import matplotlib.axes
+
+    from sweep.report import plots
+
+    drawn = []
+    original = matplotlib.axes.Axes.plot
+
+    def spy(self, *args, **kwargs):
+        drawn.append((args, kwargs.get("label")))
+        return original(self, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.axes.Axes, "plot", spy)
+    # value = l + r + t / 100: each slice through (0.09, 0.05, 8.0) is known exactly
+    env = pd.DataFrame([{"metric": "max_trench_width", "design.link_length": l,
+                         "design.wheel_radius": r, "design.joint_stall_torque": t,
+                         "value": l + r + t / 100, "unit": "m", "rates": '{"0.2000": 1.0}'}
+                        for l in (0.06, 0.09, 0.13) for r in (0.03, 0.05) for t in (4.0, 8.0)])
+    written = plots(env, str(tmp_path))
+    heat = sorted(os.path.basename(p) for p in written if "heatmap" in p)
+    assert heat == sorted(f"max_trench_width_heatmap_{pair}.png" for pair in (
+        "link_length_wheel_radius", "link_length_joint_stall_torque",
+        "wheel_radius_joint_stall_torque"))
+    lines = {tuple(a[0]): list(a[1]) for a, label in drawn if label == "simulated, others at Table I"}
+    # against link length the others sit at r = 0.05 and t = 8 (nearest 8.4), not their mean
+    assert lines[(0.06, 0.09, 0.13)] == pytest.approx([0.06 + 0.13, 0.09 + 0.13, 0.13 + 0.13])
+    assert lines[(4.0, 8.0)] == pytest.approx([0.09 + 0.05 + 0.04, 0.09 + 0.05 + 0.08])
+    stars = [a for a, label in drawn if label == "T2 Snake-3 (Table I)"]
+    assert ([1], [1], "r*") in stars  # link length x wheel radius: the (0.09, 0.05) cell

@@ -1,0 +1,31 @@
+"""Where one native chunk's time goes: build, then run (the second chunk of a metric of
+design_space.toml, after a warm-up chunk), as one JSON line. JAX places the controller
+tick on its default device; run it again under JAX_PLATFORMS=cpu to compare.
+    python results/design_space/profile_chunk.py [METRIC] [CHUNK_SIZE]"""
+import json
+import sys
+import time
+
+import jax
+
+from sweep.assemble import build_chunk
+from sweep.envelope import _grid, _study, load_envelopes
+from sweep.native_batch import run_group
+from sweep.storage import plan_chunks
+from sweep.study import episodes
+
+FILE = "studies/design_space.toml"
+name = sys.argv[1] if len(sys.argv) > 1 else "max_trench_width"
+size = int(sys.argv[2]) if len(sys.argv) > 2 else 256
+metric = next(m for m in load_envelopes(FILE)[1] if m.name == name)
+study = _study(metric, _grid(metric.lo, metric.hi, metric.step) if metric.step else None, FILE)
+chunks = plan_chunks(episodes(study), size)
+run_group(build_chunk(study, chunks[0]))  # compiles the controller tick
+t0 = time.perf_counter()
+group = build_chunk(study, chunks[1])
+t1 = time.perf_counter()
+m = run_group(group)
+t2 = time.perf_counter()
+print(json.dumps({"metric": name, "jax": jax.default_backend(), "chunk": size,
+                  "build_s": round(t1 - t0, 2), "run_s": round(t2 - t1, 2),
+                  "mean_t_end": round(float(m.t_end.mean()), 2)}))
