@@ -101,11 +101,22 @@ def _others_markdown() -> str:
     return "\n".join(lines) + "\n"
 
 
+def on_grid(part: pd.DataFrame, cols: list[str]) -> bool:
+    """Whether the rows are one per point of the full grid over `cols` (a grid study,
+    not a random or sobol one), with no value missing."""
+    return (bool(cols) and not part[cols].isna().any().any()
+            and len(part) == int(np.prod([part[c].nunique() for c in cols]))
+            and not part.duplicated(cols).any())
+
+
 def through_hardware(part: pd.DataFrame, design_cols: list[str],
                      keep: tuple[str, ...]) -> tuple[pd.DataFrame, dict[str, float]]:
     """The rows of `part` whose design columns other than `keep` are held at the grid
     value nearest the Table I design (the grid's median for a key Table I lacks), and
-    those held values: a slice of a design space through the paper's robot."""
+    those held values: a slice of a design space through the paper's robot. Rows that
+    are not a full grid (see on_grid) are returned whole, with nothing held."""
+    if not on_grid(part, design_cols):
+        return part, {}
     mask = np.ones(len(part), bool)
     held = {}
     for c in design_cols:
@@ -119,7 +130,7 @@ def through_hardware(part: pd.DataFrame, design_cols: list[str],
 
 
 def _held_title(held: dict[str, float]) -> str:
-    return "held at " + ", ".join(f"{c.split('.', 1)[1]} = {v:g}" for c, v in held.items())
+    return "others held nearest Table I: " + ", ".join(f"{c.split('.', 1)[1]} = {v:g}" for c, v in held.items())
 
 
 def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> list[str]:
@@ -134,10 +145,11 @@ def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> 
     hardware = paper_figures()["table_ii_mobility"]  # Table II, measured on the Table I design
     design_cols = [c for c in env.columns if c.startswith("design.") and env[c].nunique() > 1]
     for metric, part in env.groupby("metric"):
-        for col in design_cols:
+        cols = [c for c in design_cols if part[c].nunique() > 1]  # this metric's own
+        for col in cols:
             key = col.split(".", 1)[1]
             fig, ax = plt.subplots(figsize=(5, 3.5))
-            line, held = through_hardware(part, design_cols, (col,))
+            line, held = through_hardware(part, cols, (col,))
             series = line.groupby(col)["value"].mean().sort_index()
             if held:  # a design space: the line through Table I, the band over the rest
                 spread = part.groupby(col)["value"].agg(["min", "max"]).sort_index()
@@ -145,7 +157,8 @@ def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> 
                                 alpha=0.2, label="range over the other parameters")
                 ax.set_title(_held_title(held), fontsize=8)
             ax.plot(series.index, series.values, "o-",
-                    label="simulated, others at Table I" if held else "simulated")
+                    label="simulated, the others held" if held else
+                    "simulated" if len(cols) == 1 else "simulated, mean over the others")
             if metric == "max_stair_rise" and eq11 is not None and col in eq11:
                 for tread, t_part in eq11.groupby("tread"):  # one pair of lines per tread
                     band = t_part.groupby(col)[["eq11_min_rise", "eq11_max_rise"]].mean().sort_index()
@@ -178,9 +191,10 @@ def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> 
         fig.savefig(path, dpi=110)
         plt.close(fig)
         written.append(path)
-        for a, b in itertools.combinations(design_cols, 2):
-            cut, held = through_hardware(part, design_cols, (a, b))
-            grid = cut.pivot_table(index=a, columns=b, values="value")
+        pairs = itertools.combinations(cols, 2) if len(cols) == 2 or on_grid(part, cols) else ()
+        for a, b in pairs:
+            cut, held = through_hardware(part, cols, (a, b))
+            grid = cut.pivot_table(index=a, columns=b, values="value", dropna=False)
             fig, ax = plt.subplots(figsize=(5, 4))
             im = ax.imshow(grid.values, origin="lower", aspect="auto")
             ax.set_xticks(range(len(grid.columns)), [f"{c:.3g}" for c in grid.columns],
@@ -198,7 +212,7 @@ def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> 
                 ax.set_title(_held_title(held), fontsize=8)
             fig.colorbar(im, label=f"{metric} [{part['unit'].iloc[0]}]")
             fig.tight_layout()
-            name = f"{metric}_heatmap.png" if len(design_cols) == 2 else \
+            name = f"{metric}_heatmap.png" if len(cols) == 2 else \
                 f"{metric}_heatmap_{ka}_{kb}.png"
             path = os.path.join(out_dir, name)
             fig.savefig(path, dpi=110)

@@ -163,10 +163,18 @@ def execute_local(study: Study, chunks: list[Chunk], backend: str, pad: int,
     with ThreadPoolExecutor(max_workers=1) as pool:
         following = pool.submit(build_chunk, study, chunks[0], pad)
         for i, chunk in enumerate(chunks):
-            built = following.result()
-            if i + 1 < len(chunks):
-                following = pool.submit(build_chunk, study, chunks[i + 1], pad)
-            yield chunk, rows(chunk, runner(chunk, built))
+            try:
+                built = following.result() if following else None
+            except Exception as e:  # noqa: BLE001 - the runner rebuilds it, in pieces if need be
+                if not out_of_memory(e):
+                    raise
+                built = None
+            # Once a chunk had to be split, whole chunks are no longer built ahead.
+            following = pool.submit(build_chunk, study, chunks[i + 1], pad) \
+                if i + 1 < len(chunks) and runner.fits is None else None
+            metrics = runner(chunk, built)
+            del built  # one built chunk alive at a time, besides the one being built
+            yield chunk, rows(chunk, metrics)
 
 
 def run_study(study: Study, out_dir: str, backend: str = "mjx", resume: bool = False,

@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import os
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -127,19 +128,25 @@ def test_envelope_only_unknown_metric_exits_2_before_creating_the_folder(tmp_pat
     assert not out.exists()
 
 
-def test_envelope_plot_marks_the_papers_hardware_point(tmp_path, monkeypatch):
+@pytest.fixture
+def drawn(monkeypatch):
+    """(args, label) of every Axes.plot call made while the test runs."""
     import matplotlib.axes
 
-    from sweep.report import plots
-
-    drawn = []
+    calls = []
     original = matplotlib.axes.Axes.plot
 
     def spy(self, *args, **kwargs):
-        drawn.append((args, kwargs.get("label")))
+        calls.append((args, kwargs.get("label")))
         return original(self, *args, **kwargs)
 
     monkeypatch.setattr(matplotlib.axes.Axes, "plot", spy)
+    return calls
+
+
+def test_envelope_plot_marks_the_papers_hardware_point(tmp_path, drawn):
+    from sweep.report import plots
+
     env = pd.DataFrame([{"metric": "min_l_path_width", "design.link_length": l, "value": v,
                          "unit": "m", "rates": '{"0.2000": 1.0}'} for l, v in ((0.06, 0.2), (0.13, 0.24))])
     plots(env, str(tmp_path))
@@ -271,32 +278,47 @@ def test_refine_steps_must_fall_to_the_resolution(tmp_path):
         load_envelopes(str(path))
 
 
-def test_design_space_plots_slice_through_the_table_i_design(tmp_path, monkeypatch):
+def test_design_space_plots_slice_through_the_table_i_design(tmp_path, drawn, monkeypatch):
     import matplotlib.axes
 
     from sweep.report import plots
 
-    drawn = []
-    original = matplotlib.axes.Axes.plot
-
-    def spy(self, *args, **kwargs):
-        drawn.append((args, kwargs.get("label")))
-        return original(self, *args, **kwargs)
-
-    monkeypatch.setattr(matplotlib.axes.Axes, "plot", spy)
+    shown, original = [], matplotlib.axes.Axes.imshow
+    monkeypatch.setattr(matplotlib.axes.Axes, "imshow",
+                        lambda self, x, **kw: shown.append(x) or original(self, x, **kw))
     # value = l + r + t / 100: each slice through (0.09, 0.05, 8.0) is known exactly
+    grid = [(l, r, t) for l in (0.06, 0.09, 0.13) for r in (0.03, 0.04, 0.05) for t in (4.0, 8.0)]
     env = pd.DataFrame([{"metric": "max_trench_width", "design.link_length": l,
                          "design.wheel_radius": r, "design.joint_stall_torque": t,
                          "value": l + r + t / 100, "unit": "m", "rates": '{"0.2000": 1.0}'}
-                        for l in (0.06, 0.09, 0.13) for r in (0.03, 0.05) for t in (4.0, 8.0)])
+                        for l, r, t in grid])
     written = plots(env, str(tmp_path))
     heat = sorted(os.path.basename(p) for p in written if "heatmap" in p)
     assert heat == sorted(f"max_trench_width_heatmap_{pair}.png" for pair in (
         "link_length_wheel_radius", "link_length_joint_stall_torque",
         "wheel_radius_joint_stall_torque"))
-    lines = {tuple(a[0]): list(a[1]) for a, label in drawn if label == "simulated, others at Table I"}
+    lines = {tuple(a[0]): list(a[1]) for a, label in drawn if label == "simulated, the others held"}
     # against link length the others sit at r = 0.05 and t = 8 (nearest 8.4), not their mean
     assert lines[(0.06, 0.09, 0.13)] == pytest.approx([0.06 + 0.13, 0.09 + 0.13, 0.13 + 0.13])
     assert lines[(4.0, 8.0)] == pytest.approx([0.09 + 0.05 + 0.04, 0.09 + 0.05 + 0.08])
+    # heat maps in the order written: (l, r) at t = 8, (l, t) at r = 0.05, (r, t) at l = 0.09
+    assert shown[0][:, 0] == pytest.approx([0.06 + 0.03 + 0.08, 0.09 + 0.03 + 0.08, 0.13 + 0.03 + 0.08])
+    assert shown[2][0] == pytest.approx([0.09 + 0.03 + 0.04, 0.09 + 0.03 + 0.08])
     stars = [a for a, label in drawn if label == "T2 Snake-3 (Table I)"]
-    assert ([1], [1], "r*") in stars  # link length x wheel radius: the (0.09, 0.05) cell
+    assert stars == [([2], [1], "r*"), ([1], [1], "r*"), ([1], [2], "r*")]  # (col, row) cells
+
+
+def test_plots_of_a_random_design_sample_average_and_draw_no_heat_map(tmp_path, drawn):
+    from sweep.report import plots
+
+    rng = np.random.default_rng(0)
+    env = pd.DataFrame([{"metric": "max_trench_width", "design.link_length": l,
+                         "design.wheel_radius": rng.uniform(0.03, 0.05),
+                         "design.joint_stall_torque": rng.uniform(4, 14), "value": v,
+                         "unit": "m", "rates": '{"0.2000": 1.0}'}
+                        for l, v in ((0.06, 0.3), (0.06, 0.5), (0.13, 0.6))])
+    written = plots(env, str(tmp_path))
+    assert not [p for p in written if "heatmap" in p]  # three parameters, not a grid
+    lines = {tuple(a[0]): list(a[1]) for a, label in drawn
+             if label == "simulated, mean over the others"}
+    assert lines[(0.06, 0.13)] == pytest.approx([0.4, 0.6])

@@ -1,12 +1,16 @@
-"""Where one native chunk's time goes: build, then run (the second chunk of a metric of
-design_space.toml, after a warm-up chunk), as one JSON line. JAX places the controller
-tick on its default device; run it again under JAX_PLATFORMS=cpu to compare.
+"""Where one native chunk's time goes: build, then run, split into the physics
+(`Batch.step`, on the thread pool) and the rest of each control tick (reading the state,
+the batched JAX controller, the outcome check: serial, while the pool waits), for the
+second chunk of a metric of design_space.toml after a warm-up chunk, as one JSON line.
+JAX places the controller tick on its default device; run it again under
+JAX_PLATFORMS=cpu to compare.
     python results/design_space/profile_chunk.py [METRIC] [CHUNK_SIZE]"""
 import json
 import sys
 import time
 
 import jax
+from mujoco.batch import Batch
 
 from sweep.assemble import build_chunk
 from sweep.envelope import _grid, _study, load_envelopes
@@ -21,11 +25,25 @@ metric = next(m for m in load_envelopes(FILE)[1] if m.name == name)
 study = _study(metric, _grid(metric.lo, metric.hi, metric.step) if metric.step else None, FILE)
 chunks = plan_chunks(episodes(study), size)
 run_group(build_chunk(study, chunks[0]))  # compiles the controller tick
+stepping = {"s": 0.0, "ticks": 0}
+_step = Batch.step
+
+
+def timed_step(self, *args, **kwargs):
+    t = time.perf_counter()
+    out = _step(self, *args, **kwargs)
+    stepping["s"] += time.perf_counter() - t
+    stepping["ticks"] += 1
+    return out
+
+
+Batch.step = timed_step
 t0 = time.perf_counter()
-group = build_chunk(study, chunks[1])
+group = build_chunk(study, chunks[min(1, len(chunks) - 1)])  # the warm-up's own if only one
 t1 = time.perf_counter()
 m = run_group(group)
 t2 = time.perf_counter()
 print(json.dumps({"metric": name, "jax": jax.default_backend(), "chunk": size,
                   "build_s": round(t1 - t0, 2), "run_s": round(t2 - t1, 2),
+                  "step_s": round(stepping["s"], 2), "ticks": stepping["ticks"],
                   "mean_t_end": round(float(m.t_end.mean()), 2)}))
