@@ -7,7 +7,7 @@
 # its metric folders copied over results/design_space here. Every 30 s the chunks stored
 # so far are counted into $OUT/progress.txt and the tar is refreshed, so a machine taken
 # back still returns them.
-#   [PROFILE=1] [CHUNK=256] BUDGET_S=280 bash results/design_space/device.sh METRIC[,METRIC...]
+#   [PROFILE=1|only] [CHUNK=256] BUDGET_S=280 bash results/design_space/device.sh METRIC[,METRIC...]
 set -u
 metrics="${1:?usage: device.sh METRIC[,METRIC...]}"
 python3 -m pip install -q --no-index --no-deps --target /tmp/site .whl/*.whl \
@@ -31,6 +31,7 @@ if [ -n "${PROFILE:-}" ]; then  # one chunk's build / physics / tick split, JAX 
   python results/design_space/profile_chunk.py "$first" "${CHUNK:-256}" | tee -a "$OUT/profile.jsonl"
   JAX_PLATFORMS=cpu python results/design_space/profile_chunk.py "$first" "${CHUNK:-256}" \
     | tee -a "$OUT/profile.jsonl"
+  [ "$PROFILE" = only ] && exit 0  # measure chunk sizes without fixing one for the folders
 fi
 
 (trap exit TERM; while sleep "${SNAPSHOT_S:-30}" & wait $!; do snapshot; done) >/dev/null 2>&1 &

@@ -1,0 +1,57 @@
+"""Once few episodes of a native batch still run, the controller tick moves to a gathered
+sub-batch of them: the metrics are those of ticking every episode to the end."""
+from __future__ import annotations
+
+import jax
+import numpy as np
+
+from sweep import native_batch
+from sweep.assemble import build_chunk
+from sweep.metrics import Outcome
+from sweep.storage import plan_chunks
+from sweep.study import episodes, loads_study
+
+STUDY = """
+[study]
+name = "tick_compaction"
+seed = 3
+sampling = "grid"
+trials = 1
+
+[design]
+n_modules = 3
+total_mass = 3.0
+
+[terrain]
+family = "flat"
+distance = [0.02, 0.07, 0.12, 0.17, 0.22, 0.27, 0.32, 0.37, 0.42, 0.47, 0.52, 0.57, 0.62, 0.67, 0.72, 9.0]
+
+[controller]
+kind = "ftl"
+operator = "straight"
+speed = 0.3
+
+[episode]
+duration = 5.5
+control_dt = 0.02
+"""
+
+
+def test_compacted_ticks_give_the_metrics_of_ticking_everything(monkeypatch):
+    study = loads_study(STUDY, file="tick_compaction.toml")
+    (chunk,) = plan_chunks(episodes(study), 16)
+    group = build_chunk(study, chunk)
+    whole = native_batch.run_group(group, min_tick_batch=len(chunk.episodes))  # never gathers
+
+    sizes = []
+    real = native_batch._write_back
+    monkeypatch.setattr(native_batch, "_write_back",
+                        lambda final, rows, m: sizes.append(len(rows)) or real(final, rows, m))
+    gathered = native_batch.run_group(build_chunk(study, chunk), min_tick_batch=1)
+
+    assert sizes[0] == 16 and len(sizes) >= 3 and sizes[-1] < 4  # it did shrink, twice or more
+    outcomes = np.asarray(whole.outcome)
+    assert len(set(np.asarray(whole.t_end).round(2))) > 8  # episodes end at many ticks
+    assert (outcomes == Outcome.TIMEOUT).sum() == 1  # the 9 m one runs to the end
+    for a, b in zip(jax.tree.leaves(whole), jax.tree.leaves(gathered)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
