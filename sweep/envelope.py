@@ -23,7 +23,7 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 
-from sweep.storage import load_results, load_tree
+from sweep.storage import load_results
 from sweep.study import Study, StudyError, loads_study
 from sweep.toml_write import dumps
 
@@ -233,8 +233,8 @@ def run_envelopes(path: str, out_dir: str, run: RunFn,
                   only: list[str] | None = None) -> pd.DataFrame:
     """Run every metric of an envelope file (or those named in `only`; coarse, then fine
     passes) into out_dir and write out_dir/envelopes.csv, which also keeps the boundaries
-    of the file's other metrics already stored there. `run(study, folder)` runs one
-    study (resumably)."""
+    of the file's other metrics whose every pass is stored there (a metric stopped part
+    way has none). `run(study, folder)` runs one study (resumably)."""
     _, metrics = load_envelopes(path)
     all_metrics = list(metrics)
     if only:
@@ -244,49 +244,69 @@ def run_envelopes(path: str, out_dir: str, run: RunFn,
                              f"(it has {[m.name for m in metrics]})")
         metrics = [m for m in metrics if m.name in only]
     os.makedirs(out_dir, exist_ok=True)  # only once the request is known to be good
-    # Metrics of the file left out by `only` keep their rows in envelopes.csv, recomputed
-    # from what is stored for them (a metric never run has no rows).
     results = {}
     for m in all_metrics:
-        if m in metrics:
-            continue
-        stored = load_tree(os.path.join(out_dir, m.name))
-        if len(stored):
-            results[m.name] = boundaries(stored, m)
+        # Metrics left out by `only` are recomputed from what is stored: the same passes,
+        # replayed against the stored runs, with nothing run.
+        if m not in metrics:
+            try:
+                results[m.name] = _envelope(m, path, out_dir, _stored_only)
+            except _Incomplete:
+                pass
     for metric in metrics:
-        base = os.path.join(out_dir, metric.name)
-        values = _grid(metric.lo, metric.hi, metric.step) if metric.step else None
-        run(_study(metric, values, path), os.path.join(base, "coarse"))
-        frames = [load_results(os.path.join(base, "coarse"))]
-        if metric.kind in ("max", "min") and metric.resolution < metric.step:
-            keys = _design_keys(frames[0], metric)
-            # One pass per level: each refines the bracket the last one left (its step
-            # wide) above the optimistic boundary (folders fine{k}) and, where the success
-            # rates are not monotone, above the contiguous one too (fine-c{k}). Intermediate
-            # levels are tagged by their number (fine1.{k}), the last keeps plain fine{k}.
-            prev = metric.step
-            for n, level in enumerate(metric.levels):
-                last = n == len(metric.levels) - 1
-                prefix = "" if last else f"{n + 1}."
-                sofar = pd.concat(frames, ignore_index=True)
-                bounds = boundaries(sofar, metric)
-                for column, tag in (("value", "fine"), ("contiguous", "fine-c")):
-                    for k, (b, part) in enumerate(bounds.groupby(column, dropna=False)):
-                        if math.isnan(b):
-                            continue
-                        if column == "contiguous":
-                            part = part[part["contiguous"] != part["value"]]
-                            if part.empty:
-                                continue
-                        tested = _tested(sofar, metric, keys, part)
-                        frames += _refine(metric, path, base, tested, keys, b, part,
-                                          f"{tag}{prefix}{k}", run, prev, level)
-                prev = level
-        results[metric.name] = boundaries(pd.concat(frames, ignore_index=True), metric)
+        results[metric.name] = _envelope(metric, path, out_dir, run)
     table = pd.concat([results[m.name] for m in all_metrics if m.name in results],
                       ignore_index=True)
     table.to_csv(os.path.join(out_dir, "envelopes.csv"), index=False)
     return table
+
+
+class _Incomplete(Exception):
+    """A pass of a metric is not (wholly) stored."""
+
+
+def _stored_only(study: Study, folder: str) -> None:
+    """A `run` that runs nothing: it checks that the folder holds every episode of study."""
+    from sweep.study import episodes
+
+    stored = load_results(folder) if os.path.isfile(os.path.join(folder, "manifest.jsonl")) \
+        else pd.DataFrame()
+    want = {ep.episode_id for ep in episodes(study)}
+    if not len(stored) or not want <= set(stored["episode_id"]):
+        raise _Incomplete(folder)
+
+
+def _envelope(metric: Metric, path: str, out_dir: str, run: RunFn) -> pd.DataFrame:
+    """One metric's boundaries: the coarse pass, then the refine passes it calls for."""
+    base = os.path.join(out_dir, metric.name)
+    values = _grid(metric.lo, metric.hi, metric.step) if metric.step else None
+    run(_study(metric, values, path), os.path.join(base, "coarse"))
+    frames = [load_results(os.path.join(base, "coarse"))]
+    if metric.kind in ("max", "min") and metric.resolution < metric.step:
+        keys = _design_keys(frames[0], metric)
+        # One pass per level: each refines the bracket the last one left (its step
+        # wide) above the optimistic boundary (folders fine{k}) and, where the success
+        # rates are not monotone, above the contiguous one too (fine-c{k}). Intermediate
+        # levels are tagged by their number (fine1.{k}), the last keeps plain fine{k}.
+        prev = metric.step
+        for n, level in enumerate(metric.levels):
+            last = n == len(metric.levels) - 1
+            prefix = "" if last else f"{n + 1}."
+            sofar = pd.concat(frames, ignore_index=True)
+            bounds = boundaries(sofar, metric)
+            for column, tag in (("value", "fine"), ("contiguous", "fine-c")):
+                for k, (b, part) in enumerate(bounds.groupby(column, dropna=False)):
+                    if math.isnan(b):
+                        continue
+                    if column == "contiguous":
+                        part = part[part["contiguous"] != part["value"]]
+                        if part.empty:
+                            continue
+                    tested = _tested(sofar, metric, keys, part)
+                    frames += _refine(metric, path, base, tested, keys, b, part,
+                                      f"{tag}{prefix}{k}", run, prev, level)
+            prev = level
+    return boundaries(pd.concat(frames, ignore_index=True), metric)
 
 
 def plan(path: str, only: list[str] | None = None) -> pd.DataFrame:

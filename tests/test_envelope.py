@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 
 import numpy as np
 import pandas as pd
@@ -10,6 +11,7 @@ import pytest
 
 from sweep.envelope import Metric, boundaries, load_envelopes
 from sweep.report import tables, write_report
+from sweep.storage import load_results
 from sweep.study import StudyError
 
 
@@ -217,6 +219,29 @@ def test_envelope_only_keeps_the_other_metrics_rows(tmp_path):
     pd.testing.assert_frame_equal(again, full)
     assert len(pd.read_csv(os.path.join(out, "envelopes.csv"))) == len(full)
     assert list(again["metric"]) == list(full["metric"]) and len(set(full["metric"])) == 5
+
+
+
+@pytest.mark.parametrize("cut", ["coarse", "fine0"])
+def test_envelope_only_leaves_out_a_metric_stopped_part_way(tmp_path, cut):
+    from sweep.envelope import run_envelopes
+    from sweep.storage import open_store
+
+    out = str(tmp_path / "t2")
+    full = run_envelopes("studies/table2.toml", out, _fake_run)
+    # the trench metric as a sweep stopped part way leaves it: one pass holds half its rows
+    folder = os.path.join(out, "max_trench_width", cut)
+    rows = load_results(folder)
+    header = json.loads(open(os.path.join(folder, "manifest.jsonl")).readline())
+    shutil.rmtree(folder)
+
+    class Spec:  # what open_store reads of a study
+        study_hash, name, seed, spec_dict = header["study_hash"], header["study_name"], 0, {}
+
+    open_store(folder, Spec, "fake", "none", 10_000).write_chunk("half", rows[: len(rows) // 2])
+    again = run_envelopes("studies/table2.toml", out, _fake_run, only=["propulsion_speed"])
+    assert "max_trench_width" not in set(again["metric"])
+    assert set(again["metric"]) == set(full["metric"]) - {"max_trench_width"}
 
 
 TRENCH = """
