@@ -141,12 +141,13 @@ def test_driver_killed_then_resumed_on_the_cluster(cluster, reference, tmp_path)
     env = dict(os.environ, JAX_PLATFORMS="cpu")
     proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     manifest = out / "manifest.jsonl"
-    deadline = time.time() + 120
+    deadline = time.time() + 300  # 45 s alone on 2 cores; a loaded machine took over 120
     while proc.poll() is None and time.time() < deadline:
         if manifest.exists() and manifest.read_text().count('"kind": "chunk"') >= 2:
             break
         time.sleep(0.05)
     assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+    assert time.time() < deadline, "the driver stored fewer than 2 chunks in 300 s"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     done = manifest.read_text().count('"kind": "chunk"')
