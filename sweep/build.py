@@ -71,8 +71,18 @@ def stack(trees: Sequence[Any]) -> Any:
 
 def build_group(specs: Sequence[EpisodeSpec], controller: ControllerDef, duration: float,
                 control_dt: float) -> Group:
-    """Compile every episode's scene and stack their parameters; they must share a topology."""
-    scenes = [compile_scene(s.design, s.terrain, s.physics) for s in specs]
+    """Compile every episode's scene and stack their parameters; they must share a topology.
+
+    Episodes with the same design, terrain and physics (trials that differ only in seed or
+    sensor noise, a padded chunk's repeats, a replicated benchmark) share one compiled
+    scene: the compile is the host-side cost that grows with the batch."""
+    compiled: dict[str, Scene] = {}
+    scenes = []
+    for s in specs:
+        key = repr((s.design, s.terrain, s.physics))  # exact: floats repr round-trip
+        if key not in compiled:
+            compiled[key] = compile_scene(s.design, s.terrain, s.physics)
+        scenes.append(compiled[key])
     timestep = specs[0].physics.timestep
     substeps = max(1, round(control_dt / timestep))
     params = stack([episode_params(s, sc) for s, sc in zip(specs, scenes)])
