@@ -198,7 +198,8 @@ def run_study(study: Study, out_dir: str, backend: str = "mjx", resume: bool = F
     store = open_store(out_dir, study, backend, device, size, resume, force)
     chunks = plan_chunks(eps, size)
     pad = padded(size, backend)
-    todo = [c for c in chunks if c.chunk_id not in store.done]
+    short = {c.chunk_id for c in chunks if c.chunk_id in store.done and store.short(c)}
+    todo = [c for c in chunks if c.chunk_id not in store.done or c.chunk_id in short]
     if progress:
         progress(sum(len(c.episodes) for c in chunks) - sum(len(c.episodes) for c in todo))
     start = time.perf_counter()
@@ -206,7 +207,7 @@ def run_study(study: Study, out_dir: str, backend: str = "mjx", resume: bool = F
     if todo:
         stream = (execute or execute_local)(study, todo, backend, pad, log=log)
         for chunk, frame in stream:
-            store.write_chunk(chunk.chunk_id, frame)
+            store.write_chunk(chunk.chunk_id, frame, replace=chunk.chunk_id in short)
             ran += len(chunk.episodes)
             if progress:
                 progress(len(chunk.episodes))

@@ -171,11 +171,32 @@ class Store:
     def manifest_path(self) -> Path:
         return self.out_dir / MANIFEST
 
-    def write_chunk(self, chunk_id: str, frame: pd.DataFrame) -> None:
-        """Write the chunk's rows (file first, then its manifest line, both fsynced)."""
+    def short(self, chunk: Chunk) -> bool:
+        """Whether stored chunk `chunk` lacks some of the episodes the plan gives it (a run
+        cut short by --limit): then it is run again, whole. A stored episode the plan does
+        not give it means the study's episodes changed since (same chunk id, other resolved
+        designs or terrains: a changed default, say): refused, since mixing the two would
+        put rows of another study into this one."""
+        entry = self.entries[chunk.chunk_id]
+        stored = set(pd.read_parquet(self.out_dir / entry["file"],
+                                     columns=["episode_id"])["episode_id"])
+        planned = {ep.episode_id for ep in chunk.episodes}
+        foreign = stored - planned
+        if foreign:
+            raise StorageError(
+                f"{self.out_dir}: stored chunk {chunk.chunk_id} holds {len(foreign)} episodes "
+                f"the study no longer plans (e.g. {sorted(foreign)[0]}): its designs or "
+                f"terrains resolve differently now than when they were stored; --force to "
+                f"start over, or another folder")
+        return stored != planned
+
+    def write_chunk(self, chunk_id: str, frame: pd.DataFrame, replace: bool = False) -> None:
+        """Write the chunk's rows (file first, then its manifest line, both fsynced).
+        `replace`: the chunk is stored short (see `short`) and these rows replace it: the
+        file is swapped atomically and the new manifest line, read last, wins."""
         if not _SAFE_ID.fullmatch(chunk_id):
             raise StorageError(f"chunk id {chunk_id!r} is not a plain name")
-        if chunk_id in self.entries:
+        if chunk_id in self.entries and not replace:
             raise StorageError(f"chunk {chunk_id} is already stored in {self.out_dir}")
         if "episode_id" not in frame.columns:
             raise StorageError(f"chunk {chunk_id}: results need an 'episode_id' column")
