@@ -177,6 +177,15 @@ def execute_local(study: Study, chunks: list[Chunk], backend: str, pad: int,
             yield chunk, rows(chunk, metrics)
 
 
+def _first(whole: list[Chunk], eps: list[Episode]) -> list[Chunk]:
+    """The whole plan's chunks cut to `eps` (a prefix of the episodes): the same chunks, ids
+    and order as planning the prefix alone, since each group keeps its episode order."""
+    keep = {ep.episode_id for ep in eps}
+    cut = [dataclasses.replace(c, episodes=tuple(e for e in c.episodes if e.episode_id in keep))
+           for c in whole]
+    return [c for c in cut if c.episodes]
+
+
 def run_study(study: Study, out_dir: str, backend: str = "mjx", resume: bool = False,
               force: bool = False, limit: int | None = None, chunk_size: int | None = None,
               progress: Callable[[int], None] | None = None,
@@ -191,12 +200,12 @@ def run_study(study: Study, out_dir: str, backend: str = "mjx", resume: bool = F
     from sweep.study import episodes as study_episodes
 
     eps = list(episodes if episodes is not None else study_episodes(study))
-    if limit is not None:
-        eps = eps[:limit]
     size = chunk_size or default_chunk_size(backend)
     device = device or device_name(backend)
     store = open_store(out_dir, study, backend, device, size, resume, force)
-    chunks = plan_chunks(eps, size)
+    whole = plan_chunks(eps, size)
+    store.check_plan(whole)
+    chunks = whole if limit is None else _first(whole, eps[:limit])
     pad = padded(size, backend)
     short = {c.chunk_id for c in chunks if c.chunk_id in store.done and store.short(c)}
     todo = [c for c in chunks if c.chunk_id not in store.done or c.chunk_id in short]

@@ -161,6 +161,7 @@ class Store:
                  resume_note: dict | None = None):
         self.out_dir, self.header = out_dir, header
         self.entries = dict(done)
+        self._ids: dict[str, set[str]] = {}
         self._resume_note = resume_note  # written before this session's first chunk
 
     @property
@@ -171,24 +172,38 @@ class Store:
     def manifest_path(self) -> Path:
         return self.out_dir / MANIFEST
 
+    def check_plan(self, whole: list[Chunk]) -> None:
+        """Refuse a folder whose stored chunks are not those of this study's whole plan (no
+        --limit): a chunk id the plan lacks, or a stored episode its chunk does not plan,
+        means the study's episodes changed since they were stored (other resolved designs
+        or terrains: a changed default, say), and mixing them in would put rows of another
+        study into this one."""
+        planned = {c.chunk_id: c for c in whole}
+        for chunk_id in sorted(self.entries):
+            if chunk_id not in planned:
+                raise StorageError(
+                    f"{self.out_dir}: stored chunk {chunk_id} is not in this study's plan: "
+                    f"{_CHANGED}")
+            foreign = self._stored(chunk_id) - {ep.episode_id for ep in planned[chunk_id].episodes}
+            if foreign:
+                raise StorageError(
+                    f"{self.out_dir}: stored chunk {chunk_id} holds {len(foreign)} episodes the "
+                    f"study no longer plans (e.g. {sorted(foreign)[0]}): {_CHANGED}")
+
     def short(self, chunk: Chunk) -> bool:
-        """Whether stored chunk `chunk` lacks some of the episodes the plan gives it (a run
-        cut short by --limit): then it is run again, whole. A stored episode the plan does
-        not give it means the study's episodes changed since (same chunk id, other resolved
-        designs or terrains: a changed default, say): refused, since mixing the two would
-        put rows of another study into this one."""
-        entry = self.entries[chunk.chunk_id]
-        stored = set(pd.read_parquet(self.out_dir / entry["file"],
-                                     columns=["episode_id"])["episode_id"])
-        planned = {ep.episode_id for ep in chunk.episodes}
-        foreign = stored - planned
-        if foreign:
-            raise StorageError(
-                f"{self.out_dir}: stored chunk {chunk.chunk_id} holds {len(foreign)} episodes "
-                f"the study no longer plans (e.g. {sorted(foreign)[0]}): its designs or "
-                f"terrains resolve differently now than when they were stored; --force to "
-                f"start over, or another folder")
-        return stored != planned
+        """Whether stored chunk `chunk` lacks episodes this run plans for it (a run cut
+        short by a smaller --limit): then it is run again and replaces the stored one. A
+        limited run stores a prefix of each chunk, so the longer plan holds every episode
+        stored."""
+        stored = self._stored(chunk.chunk_id)
+        return not {ep.episode_id for ep in chunk.episodes} <= stored
+
+    def _stored(self, chunk_id: str) -> set[str]:
+        """The episode ids of a stored chunk (read once: a resume asks twice)."""
+        if chunk_id not in self._ids:
+            path = self.out_dir / self.entries[chunk_id]["file"]
+            self._ids[chunk_id] = set(pd.read_parquet(path, columns=["episode_id"])["episode_id"])
+        return self._ids[chunk_id]
 
     def write_chunk(self, chunk_id: str, frame: pd.DataFrame, replace: bool = False) -> None:
         """Write the chunk's rows (file first, then its manifest line, both fsynced).
@@ -213,9 +228,14 @@ class Store:
             raise StorageError(f"{self.out_dir}: cannot write chunk {chunk_id} "
                                f"({e.strerror or e})") from None
         self.entries[chunk_id] = entry
+        self._ids.pop(chunk_id, None)
 
     def results(self) -> pd.DataFrame:
         return load_results(self.out_dir)
+
+
+_CHANGED = ("its designs or terrains resolve differently now than when it was stored; "
+            "--force to start over, or another folder")
 
 
 def _prepare_dir(out: Path) -> None:

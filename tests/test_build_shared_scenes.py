@@ -72,3 +72,14 @@ def test_trials_of_one_instance_share_a_scene_and_run_as_if_compiled_apart(monke
     for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)):
         np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
     assert np.all(np.asarray(a.progress) > 0.05)  # they moved: the comparison says something
+
+
+def test_trials_with_their_own_friction_or_start_yaw_get_their_own_scene():
+    for randomize in ('friction_scale = { distribution = "uniform", min = 0.8, max = 1.2 }',
+                      'start_yaw_deg = { distribution = "uniform", min = -5.0, max = 5.0 }'):
+        text = STUDY.replace("sensor_noise = 0.005", randomize)
+        study = loads_study(text, file="shared_scenes.toml")
+        pairs = [episode_spec(study, ep) for ep in episodes(study)]
+        group = build.build_group([s for s, _ in pairs], pairs[0][1], study.duration,
+                                  study.control_dt)
+        assert len({id(sc) for sc in group.scenes}) == 4, randomize  # 2 heights x 2 trials
