@@ -269,8 +269,8 @@ def _stored_only(study: Study, folder: str) -> None:
     """A `run` that runs nothing: it checks that the folder holds every episode of study."""
     from sweep.study import episodes
 
-    stored = load_results(folder) if os.path.isfile(os.path.join(folder, "manifest.jsonl")) \
-        else pd.DataFrame()
+    stored = load_results(folder, columns=["episode_id"]) \
+        if os.path.isfile(os.path.join(folder, "manifest.jsonl")) else pd.DataFrame()
     want = {ep.episode_id for ep in episodes(study)}
     if not len(stored) or not want <= set(stored["episode_id"]):
         raise _Incomplete(folder)

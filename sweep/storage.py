@@ -326,8 +326,9 @@ def _resume(out: Path, new: dict) -> Store:
     return Store(out, old, chunks, note)
 
 
-def load_results(out_dir: str | os.PathLike) -> pd.DataFrame:
-    """All rows of the chunks the manifest lists (stray and temp files are ignored)."""
+def load_results(out_dir: str | os.PathLike, columns: list[str] | None = None) -> pd.DataFrame:
+    """All rows of the chunks the manifest lists (stray and temp files are ignored); with
+    `columns`, only those columns are read."""
     out = Path(out_dir)
     _, chunks, _ = read_manifest(out)
     frames = []
@@ -336,7 +337,7 @@ def load_results(out_dir: str | os.PathLike) -> pd.DataFrame:
         if not path.is_file():
             raise StorageError(f"{out}: chunk file {entry['file']} listed in the manifest is "
                                f"missing")
-        frames.append(pd.read_parquet(path))
+        frames.append(pd.read_parquet(path, columns=columns))
     if not frames:
         return pd.DataFrame()
     return pd.concat(frames, ignore_index=True)

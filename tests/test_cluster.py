@@ -147,11 +147,10 @@ def test_driver_killed_then_resumed_on_the_cluster(cluster, reference, tmp_path)
             break
         time.sleep(0.05)
     assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
-    assert time.time() < deadline, "the driver stored fewer than 2 chunks in 300 s"
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    done = manifest.read_text().count('"kind": "chunk"')
-    assert 2 <= done < 6
+    done = manifest.read_text().count('"kind": "chunk"') if manifest.exists() else 0
+    assert 2 <= done < 6, f"the driver had stored {done} chunks when killed (wait: 300 s)"
     resumed = subprocess.run(cmd + ["--resume"], env=env, capture_output=True, text=True,
                              timeout=300)
     assert resumed.returncode == 0, resumed.stderr[-2000:]
