@@ -23,7 +23,7 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 
-from sweep.storage import load_results
+from sweep.storage import MANIFEST, load_results
 from sweep.study import Study, StudyError, loads_study
 from sweep.toml_write import dumps
 
@@ -270,7 +270,7 @@ def _stored_only(study: Study, folder: str) -> None:
     from sweep.study import episodes
 
     stored = load_results(folder, columns=["episode_id"]) \
-        if os.path.isfile(os.path.join(folder, "manifest.jsonl")) else pd.DataFrame()
+        if os.path.isfile(os.path.join(folder, MANIFEST)) else pd.DataFrame()
     want = {ep.episode_id for ep in episodes(study)}
     if not len(stored) or not want <= set(stored["episode_id"]):
         raise _Incomplete(folder)
