@@ -9,6 +9,7 @@ import math
 from typing import Any
 
 import jax.numpy as jnp
+import numpy as np
 
 from controller_jax import ftl, operators
 from controller_jax.types import Geometry, Observation
@@ -55,15 +56,20 @@ def obstacle_height(terrain: Terrain) -> float:
 def climb_program(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any], v: float) -> dict:
     """Pitch up by `climb_angle` (default 90 deg: up the riser, wheels against it), climb
     straight, then level off so the head axle ends HEAD_CLEARANCE above the obstacle (the
-    operator sees its height). By default the pitch-up arc ends with the head's wheels
-    just touching the riser."""
+    operator sees its height, and whether it has a riser). By default the pitch-up arc
+    ends with the head's wheels just touching the riser plane."""
     radius = cfg.get("pitch_radius", 0.15)
     angle = cfg.get("climb_angle", math.pi / 2)
     arc = cfg.get("pitch_length", radius * angle)
     angle = arc / radius
     gap = float(terrain.params.get("start_gap", 0.0))
     press = cfg.get("riser_press", RISER_PRESS)
-    reach = radius * math.sin(angle) + (design.wheel_radius - press) / math.sin(angle)
+    ahead = radius * math.sin(angle)  # the head axle's lead over the arc's start [m]
+    # Against a riser a head that swings ahead only meets it sooner, lower (its wheels
+    # then climb it); an open step has nothing to stop it driving in under the lip.
+    if terrain.family == "step" and not terrain.params.get("riser", True):
+        ahead = head_lead(radius, angle, design.link_length)
+    reach = ahead + (design.wheel_radius - press) / math.sin(angle)
     start = cfg.get("pitch_start", max(gap - reach, 0.0))
     rise = obstacle_height(terrain) + HEAD_CLEARANCE
     straight = max(rise - 2.0 * radius * (1.0 - math.cos(angle)), 0.0) / math.sin(angle)
@@ -73,6 +79,21 @@ def climb_program(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any], v:
     return dict(pitch_curvature=1.0 / radius, pitch_start=start, pitch_length=arc,
                 level_start=cfg.get("level_start", start + arc + straight),
                 relax_t0=cfg.get("relax_t0", tail_lifts), relax_duration=cfg.get("relax_duration", 5.0))
+
+
+def head_lead(radius: float, angle: float, l: float, samples: int = 512) -> float:
+    """How far the head axle gets ahead of the pitch-up arc's start as the arc passes under
+    the head module [m] (R sin(angle) if the axle rode on the arc). Eq. (2)'s first pitch
+    span is [l, 3l) behind the head, so the head module (2 l, axle 0 to axle 1) points
+    along the curve's tangent l behind the head while axle 1 rides the curve 2 l behind:
+    a long module swings its head forward, low, before it pitches up."""
+    arc = radius * angle
+    u = np.linspace(0.0, arc + 2.0 * l, samples)  # head distance past the arc's start
+    s1 = u - 2.0 * l  # axle 1
+    x1 = np.where(s1 < 0.0, s1, radius * np.sin(np.clip(s1, 0.0, arc) / radius)
+                  + np.maximum(s1 - arc, 0.0) * math.cos(angle))
+    theta = np.clip(u - l, 0.0, arc) / radius
+    return float(max(np.max(x1 + 2.0 * l * np.cos(theta)), radius * math.sin(angle)))
 
 
 def corner_radius(design: RobotDesign) -> float:
