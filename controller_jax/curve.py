@@ -74,6 +74,13 @@ def advance(curve: Curve, ds, kappa_yaw, kappa_pitch) -> Curve:
                          head_frac=frac.astype(curve.head_frac.dtype))
 
 
+def head_rise(curve: Curve) -> jax.Array:
+    """The curve's pitch-up angle at the head relative to its tail end [rad] (> 0: head
+    up): minus the integral of kappa'_p over the buffer, before eq. (3) rolling."""
+    kp = curve.kappa_pitch
+    return -curve.cell_size * (curve.head_frac * kp[0] + jnp.sum(kp[1:]))
+
+
 def roll(kappa_yaw, kappa_pitch, Psi):
     """Eq. (3): rotate (kappa'_y, kappa'_p) by the lateral rolling angle Psi about e_r."""
     c, s = jnp.cos(Psi), jnp.sin(Psi)

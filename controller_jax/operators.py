@@ -2,13 +2,16 @@
 
 A ``Program`` is a pytree of parameters plus an integer ``kind`` chosen with lax.switch.
 Head distances are commanded ones, ``d = v (t - t_start)``: an adaptation that stops the
-wheels (FTLParams.adapt_speed_scale = 0) delays the robot but not the script.
+wheels (FTLParams.adapt_speed_scale = 0) delays the robot but not the script. One step
+closes the loop: BOX with a finite ``level_height`` levels the head off only once the
+head axle is that high (the operator watches it), for as long as the curve still points up.
 """
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
 
+from controller_jax import curve as cv
 from controller_jax.ftl import Command, FTLParams, FTLState, ftl_step
 from controller_jax.pytree import pytree_dataclass
 from controller_jax.types import Observation
@@ -29,6 +32,7 @@ class Program:
     pitch_start: jax.Array  # head distance where the head starts pitching up [m]
     pitch_length: jax.Array  # arc length of the pitch-up [m]
     level_start: jax.Array  # head distance where it pitches back down by as much [m]
+    level_height: jax.Array  # head axle z to reach first (-inf: on level_start alone) [m]
     relax_t0: jax.Array  # time all pitch joints are relaxed (Fig. 8(b): 17 s) [s]
     relax_duration: jax.Array  # how long they stay relaxed (Fig. 8(b): 5 s) [s]
 
@@ -39,7 +43,7 @@ def make_program(kind: int = STRAIGHT, v=0.1, **overrides) -> Program:
     kw = dict(kind=jnp.asarray(kind, jnp.int32), v=f(v), t_start=f(0.0), Psi=f(0.0),
               turn_curvature=f(0.0), turn_start=f(0.0), turn_length=f(0.0),
               pitch_curvature=f(0.0), pitch_start=f(0.0), pitch_length=f(0.0),
-              level_start=f(jnp.inf), relax_t0=f(jnp.inf), relax_duration=f(0.0))
+              level_start=f(jnp.inf), level_height=f(-jnp.inf), relax_t0=f(jnp.inf), relax_duration=f(0.0))
     kw.update({k: (jnp.asarray(x) if k == "kind" else f(x)) for k, x in overrides.items()})
     return Program(**kw)
 
@@ -48,16 +52,16 @@ def _window(d, start, length):
     return (d >= start) & (d < start + length)
 
 
-def _straight(p: Program, d, t):
+def _straight(p: Program, d, t, obs, rise):
     return jnp.zeros_like(d), jnp.zeros_like(d), jnp.asarray(False)
 
 
-def _turn(p: Program, d, t):
+def _turn(p: Program, d, t, obs, rise):
     ky = jnp.where(_window(d, p.turn_start, p.turn_length), p.turn_curvature, 0.0)
     return ky, jnp.zeros_like(d), jnp.asarray(False)
 
 
-def _l_corridor(p: Program, d, t):
+def _l_corridor(p: Program, d, t, obs, rise):
     """Straight, a 90 deg left turn of radius R = 1/|turn_curvature|, straight."""
     kappa = jnp.abs(p.turn_curvature)
     arc = 0.5 * jnp.pi / jnp.maximum(kappa, 1e-9)
@@ -65,22 +69,31 @@ def _l_corridor(p: Program, d, t):
         jnp.asarray(False)
 
 
-def _box(p: Program, d, t):
-    """Pitch the head up before the box, level it on top; relax pitch joints once."""
+def _box(p: Program, d, t, obs, rise):
+    """Pitch the head up before the box, level it on top; relax pitch joints once.
+
+    Open loop, the level-off is the window [level_start, + pitch_length). Closed loop
+    (finite level_height) it runs from level_start on while the head axle is at least
+    level_height up and the curve's head still points up (rise > 0): a head that lags
+    its curve keeps climbing instead of being levelled off under an overhang."""
     up = _window(d, p.pitch_start, p.pitch_length)
-    down = _window(d, p.level_start, p.pitch_length)
+    closed = (d >= p.level_start) & (obs.head_pos[..., 2] >= p.level_height) & (rise > 0.0) & ~up
+    down = jnp.where(jnp.isfinite(p.level_height), closed,
+                     _window(d, p.level_start, p.pitch_length))
     kp = jnp.where(up, -p.pitch_curvature, 0.0) + jnp.where(down, p.pitch_curvature, 0.0)
     return jnp.zeros_like(d), kp, _window(t, p.relax_t0, p.relax_duration)
 
 
-def program_command(prog: Program, t, obs: Observation) -> Command:
-    """The operator's command at time t; n comes from the observation's shapes."""
+def program_command(prog: Program, t, obs: Observation, rise=0.0) -> Command:
+    """The operator's command at time t; n comes from the observation's shapes. `rise`:
+    the current curve's head pitch-up angle (curve.head_rise) [rad], for BOX closed loop."""
     n = obs.phi.shape[-1]
     t = jnp.asarray(t, obs.phi.dtype)
     driving = t >= prog.t_start
     d = prog.v * jnp.maximum(t - prog.t_start, 0.0)
     ky, kp, relax = jax.lax.switch(jnp.clip(prog.kind, 0, 3),
-                                   [_straight, _turn, _l_corridor, _box], prog, d, t)
+                                   [_straight, _turn, _l_corridor, _box], prog, d, t, obs,
+                                   jnp.asarray(rise, d.dtype))
     return Command(kappa_yaw=ky, kappa_pitch=kp, v=jnp.where(driving, prog.v, 0.0),
                    Psi=prog.Psi, relax_yaw=jnp.zeros(n, bool),
                    relax_pitch=jnp.broadcast_to(relax, (n - 1,)), wave=jnp.asarray(False))
@@ -94,5 +107,5 @@ class ControllerParams:
 
 def controller_step(params: ControllerParams, state: FTLState, obs: Observation):
     """The whole controller, step(params, state, obs) -> (state, Control)."""
-    cmd = program_command(params.program, obs.t, obs)
+    cmd = program_command(params.program, obs.t, obs, cv.head_rise(state.curve))
     return ftl_step(params.ftl, state, obs, cmd)

@@ -65,9 +65,12 @@ def climb_program(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any], v:
     gap = float(terrain.params.get("start_gap", 0.0))
     press = cfg.get("riser_press", RISER_PRESS)
     ahead = radius * math.sin(angle)  # the head axle's lead over the arc's start [m]
-    # Against a riser a head that swings ahead only meets it sooner, lower (its wheels
-    # then climb it); an open step has nothing to stop it driving in under the lip.
-    if terrain.family == "step" and not terrain.params.get("riser", True):
+    # Against a riser a head that swings ahead, or lags its curve, meets the riser sooner
+    # or lower and its wheels climb it; an open step has nothing to stop it driving in
+    # under the lip. There the operator allows for the head module's swing and levels
+    # off only once the head axle is as high as planned (closed loop, operators._box).
+    open_step = terrain.family == "step" and not terrain.params.get("riser", True)
+    if open_step:
         ahead = head_lead(radius, angle, design.link_length)
     reach = ahead + (design.wheel_radius - press) / math.sin(angle)
     start = cfg.get("pitch_start", max(gap - reach, 0.0))
@@ -76,8 +79,10 @@ def climb_program(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any], v:
     # Without a relax time given, the operator relaxes the pitch joints once (eq. 5) when
     # the tail reaches the end of the pitch-up arc, i.e. leaves the ground.
     tail_lifts = cfg.get("t_start", 0.0) + (start + arc + design.n_modules * design.module_length) / v
+    level_z = design.wheel_radius + radius * (1.0 - math.cos(angle)) + straight * math.sin(angle)
     return dict(pitch_curvature=1.0 / radius, pitch_start=start, pitch_length=arc,
                 level_start=cfg.get("level_start", start + arc + straight),
+                level_height=level_z if open_step else -math.inf,
                 relax_t0=cfg.get("relax_t0", tail_lifts), relax_duration=cfg.get("relax_duration", 5.0))
 
 

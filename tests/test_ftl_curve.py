@@ -137,3 +137,18 @@ def test_sine_packet_integrals():
     num = np.trapezoid(A * np.sin(2 * np.pi * (x - pos) / lam), x)
     np.testing.assert_allclose(cv.packet_integrals(pos, A, lam, jnp.array([0.4]), 0.15), num,
                                rtol=1e-4)
+
+
+def test_head_rise_is_the_commanded_pitch_up_angle():
+    """A head-up arc of R = 0.15 m over 0.1 m of travel, then straight, then back down."""
+    ds, R = 0.0123, 0.15  # mid-cell head positions
+    h = L_LINK / 8  # a command change takes effect from the next cell: up to h late
+    up = int(round(0.1 / ds))
+    c = drive(cv.straight_curve(L_LINK, N), [0.0] * up, [-1.0 / R] * up, ds)
+    np.testing.assert_allclose(cv.head_rise(c), up * ds / R, rtol=1e-5)
+    c = drive(c, [0.0] * 40, [0.0] * 40, ds)  # the arc is now inside the pitch spans
+    rise = float(cv.head_rise(c))
+    np.testing.assert_allclose(rise, float(jnp.sum(cv.joint_angles(c)[1])), rtol=1e-5)  # eq. (2)
+    assert up * ds / R <= rise <= (up * ds + h) / R + 1e-6
+    c = drive(c, [0.0] * up, [1.0 / R] * up, ds)  # levelled off by as much
+    assert abs(float(cv.head_rise(c))) <= 2 * h / R + 1e-6  # each of the two changes: <= h

@@ -63,6 +63,29 @@ def test_box_program_relaxes_pitch_between_17_and_22_s():
     np.testing.assert_allclose(np.sum(kp), 0.0, atol=1e-3)  # levelled again on top
 
 
+def test_box_closed_loop_levels_off_only_with_the_head_up_and_high_enough():
+    """Finite level_height: from level_start on, level off (kappa_pitch = +1/R) only while
+    the head axle is at least that high and the curve's head still points up."""
+    R, gate = 0.15, 0.4
+    prog = op.make_program(op.BOX, v=0.1, pitch_curvature=1 / R, pitch_start=0.3,
+                           pitch_length=R * np.pi / 2, level_start=1.0, level_height=gate)
+    t = jnp.full(4, 12.0)  # d = 1.2 m: past level_start
+    o = obs_at(t)
+    o = o.replace(head_pos=o.head_pos.at[:, 2].set(jnp.array([0.3, 0.45, 0.45, 0.45])))
+    rise = jnp.array([np.pi / 2, np.pi / 2, 0.01, -0.01])
+    kp = jax.vmap(op.program_command, in_axes=(None, 0, 0, 0))(prog, t, o, rise).kappa_pitch
+    np.testing.assert_allclose(kp, [0.0, 1 / R, 1 / R, 0.0], rtol=1e-6)
+    before = op.program_command(prog, jnp.float32(9.0), obs_at(jnp.float32(9.0)).replace(
+        head_pos=jnp.array([0.0, 0.0, 0.45])), np.pi / 2)
+    assert float(before.kappa_pitch) == 0.0  # d = 0.9 m < level_start: not yet
+    # level_height = -inf (the default): the open-loop window, whatever the head does
+    open_ = op.make_program(op.BOX, v=0.1, pitch_curvature=1 / R, pitch_start=0.3,
+                            pitch_length=0.2, level_start=1.0)
+    tt = jnp.array([10.5, 12.5])  # d = 1.05 (in the window), 1.25 (past it)
+    kp = commands(open_, tt, obs_at(tt)).kappa_pitch
+    np.testing.assert_allclose(kp, [1 / R, 0.0], rtol=1e-6)
+
+
 def test_box_through_controller_step_adapts_to_measured_pitch():
     """Composition step(params, state, obs): relaxed 17..22 s, then targets = measured."""
     prog = op.make_program(op.BOX, v=0.1, relax_t0=17.0, relax_duration=5.0)

@@ -71,3 +71,21 @@ def test_with_the_old_arc_start_the_head_goes_under_the_slab():
     head = traj.axle_pos[:, 0]
     under = head[:, 0] > 0.05  # the head axle well past the lip
     assert under.any() and head[under, 2].max() + LONG.wheel_radius < 0.20 - SLAB + 0.01
+
+
+MID = RobotDesign(link_length=0.106, wheel_radius=0.05, joint_stall_torque=9.0)
+
+
+def test_a_lagging_head_is_levelled_off_above_the_lip():
+    """At 0.70 m this design's third pitch joint lags its target; levelled off on the
+    script's schedule alone, the sweep's run of it tipped the head forward 0.6 m up and
+    drove it under the slab (underside 0.66 m). Closed loop, the level-off waits for the
+    head axle to reach the planned height (a never-opening gate would never level off)."""
+    terrain = build_terrain("step", height=0.70, riser=False, top_length=3.0)
+    params = ftl_params(MID, terrain, CFG, 0.02)
+    assert float(params.program.level_height) == pytest.approx(0.70 + 0.05 - 0.15 + MID.wheel_radius)
+    traj = simulate(compile_scene(MID, terrain), jax_controller(FTL, params), 32.0)
+    assert any(success(terrain, p) for p in traj.axle_pos)
+    head = traj.axle_pos[:, 0]
+    at_lip = head[np.argmax(head[:, 0] >= 0.0)]
+    assert at_lip[2] - MID.wheel_radius > 0.70 - SLAB
