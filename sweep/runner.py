@@ -186,6 +186,10 @@ def _first(whole: list[Chunk], eps: list[Episode]) -> list[Chunk]:
     return [c for c in cut if c.episodes]
 
 
+def _warn(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
 def run_study(study: Study, out_dir: str, backend: str = "mjx", resume: bool = False,
               force: bool = False, limit: int | None = None, chunk_size: int | None = None,
               progress: Callable[[int], None] | None = None,
@@ -203,6 +207,12 @@ def run_study(study: Study, out_dir: str, backend: str = "mjx", resume: bool = F
     size = chunk_size or default_chunk_size(backend)
     device = device or device_name(backend)
     store = open_store(out_dir, study, backend, device, size, resume, force)
+    if store.code_changed:
+        stored, now = store.code_changed
+        (log or _warn)(f"warning: {out_dir} was stored by other code (fingerprint "
+                       f"{stored or 'not recorded'}, now "
+                       f"{now}: controller_jax, models or sweep changed); its chunks and the new "
+                       f"ones may disagree; --force reruns all of it")
     whole = plan_chunks(eps, size)
     store.check_plan(whole)
     chunks = whole if limit is None else _first(whole, eps[:limit])

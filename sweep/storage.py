@@ -21,6 +21,8 @@ from typing import Any, Iterable
 
 import pandas as pd
 
+from sweep.fingerprint import code_fingerprint
+
 SCHEMA_VERSION = 1
 MANIFEST = "manifest.jsonl"
 _SAFE_ID = re.compile(r"[A-Za-z0-9_.-]+")
@@ -163,6 +165,10 @@ class Store:
         self.entries = dict(done)
         self._ids: dict[str, set[str]] = {}
         self._resume_note = resume_note  # written before this session's first chunk
+        # (stored, now) when this resume runs other outcome-deciding code than the header's
+        code = resume_note and resume_note.get("code")
+        self.code_changed = (header.get("code"), code) if code and code != header.get("code") \
+            else None
 
     @property
     def done(self) -> set[str]:
@@ -273,6 +279,7 @@ def open_store(out_dir: str | os.PathLike, study: Any, backend: str, device: str
         "kind": "header", "schema": SCHEMA_VERSION, "study_hash": study.study_hash,
         "study_name": study.name, "seed": study.seed, "chunk_size": chunk_size,
         "backend": backend, "device": device, "versions": package_versions(),
+        "code": code_fingerprint(),
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "spec": study.spec_dict,
     }
@@ -322,7 +329,7 @@ def _resume(out: Path, new: dict) -> Store:
         f.flush()
         os.fsync(f.fileno())
     note = {"kind": "resume", "created": new["created"], "device": new["device"],
-            "versions": new["versions"]}
+            "versions": new["versions"], "code": new["code"]}
     return Store(out, old, chunks, note)
 
 
