@@ -234,20 +234,39 @@ def stair_tread(env: pd.DataFrame, stairs: pd.DataFrame) -> float | None:
     return treads[0]
 
 
+DEFAULT_NOTE = "Simulated with snakesweep; paper values from Tanaka et al. (hardware)."
+
+
+def kept_note(md_path: str) -> str:
+    """The provenance line (line 3) of a table this module wrote earlier, else ''."""
+    try:
+        with open(md_path) as f:
+            lines = f.read().splitlines()
+    except OSError:
+        return ""
+    if len(lines) > 2 and lines[0].startswith("# ") and not lines[1] and lines[2] \
+            and not lines[2].startswith("|"):
+        return lines[2]
+    return ""
+
+
 def write_report(out_dir: str, provenance: str = "") -> list[str]:
     """The tables and plots of an envelope folder (OUT/envelopes.csv) and, for every
     staircase episode stored under OUT, eq. (11) against simulation (feasibility.*) and
-    the risers eq. (11) accepts per design and tread (eq11_rise_range.csv)."""
+    the risers eq. (11) accepts per design and tread (eq11_rise_range.csv). Without a
+    `provenance` line each table keeps the one it had (a regenerated table would
+    otherwise lose how its numbers were made)."""
     from sweep.feasibility import predicted_rise_range, stair_rows, write_feasibility
     from sweep.storage import load_tree
 
-    note = provenance or "Simulated with snakesweep; paper values from Tanaka et al. (hardware)."
+    notes = {name: provenance or kept_note(os.path.join(out_dir, f"{name}.md"))
+             for name in ("table2", "table3", "feasibility")}  # read before any is rewritten
     runs = load_tree(out_dir)
     stairs = stair_rows(runs)
     path = os.path.join(out_dir, "envelopes.csv")
     env = pd.read_csv(path) if os.path.exists(path) else None
     tread = stair_tread(env, stairs) if env is not None else None  # checked before any write
-    written = write_feasibility(runs, out_dir, provenance)
+    written = write_feasibility(runs, out_dir, notes["feasibility"])
     eq11 = predicted_rise_range(stairs) if len(stairs) else None
     if eq11 is not None:
         keep = [c for c in eq11.columns if not c.startswith("design.") or eq11[c].nunique() > 1]
@@ -265,6 +284,6 @@ def write_report(out_dir: str, provenance: str = "") -> list[str]:
         if len(df):
             df.to_csv(os.path.join(out_dir, f"{name}.csv"), index=False)
             with open(os.path.join(out_dir, f"{name}.md"), "w") as f:
-                f.write(_markdown(df, title, note) + extra)
+                f.write(_markdown(df, title, notes[name] or DEFAULT_NOTE) + extra)
             written += [os.path.join(out_dir, f"{name}.csv"), os.path.join(out_dir, f"{name}.md")]
     return written

@@ -119,6 +119,13 @@ def test_report_tables_compare_with_the_paper(tmp_path):
     assert list(csv.columns) == ["metric", "paper", "simulated", "contiguous", "unit", "diff_pct"]
     assert "Soryu" in (tmp_path / "table3.md").read_text() or "soryu_v" in (tmp_path / "table3.md").read_text()
     assert any(p.endswith("_success_rate.png") for p in written)
+    # regenerated without a note, each table keeps its provenance line; a new note wins
+    assert (tmp_path / "table2.md").read_text().splitlines()[2] == "test run"
+    write_report(str(tmp_path))
+    assert (tmp_path / "table2.md").read_text().splitlines()[2] == "test run"
+    assert (tmp_path / "table3.md").read_text().splitlines()[2] == "test run"
+    write_report(str(tmp_path), "second run")
+    assert (tmp_path / "table2.md").read_text().splitlines()[2] == "second run"
 
 
 def test_envelope_only_unknown_metric_exits_2_before_creating_the_folder(tmp_path, capsys):
