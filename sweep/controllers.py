@@ -68,10 +68,10 @@ def climb_program(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any], v:
     # Against a riser a head that swings ahead, or lags its curve, meets the riser sooner
     # or lower and its wheels climb it; an open step has nothing to stop it driving in
     # under the lip. There the operator allows for the head module's swing and levels
-    # off only once the head axle is level with the top (closed loop, operators._box):
-    # then the lip meets the head wheel below its axle, which lifts it, not above, which
-    # pushes it under (the plan's own level-off height puts the axle r - 0.10 m below
-    # the top, under a 0.04 m slab's underside for every wheel here).
+    # off only once the head axle is as high as the plan puts it there (closed loop,
+    # operators._box). Not higher: a curve that ends above the top, where the head then
+    # rests, asks for a vertical section longer than the step, and its foot is pushed
+    # in under the slab.
     open_step = terrain.family == "step" and not terrain.params.get("riser", True)
     if open_step:
         ahead = head_lead(radius, angle, design.link_length)
@@ -82,9 +82,10 @@ def climb_program(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any], v:
     # Without a relax time given, the operator relaxes the pitch joints once (eq. 5) when
     # the tail reaches the end of the pitch-up arc, i.e. leaves the ground.
     tail_lifts = cfg.get("t_start", 0.0) + (start + arc + design.n_modules * design.module_length) / v
+    level_z = design.wheel_radius + radius * (1.0 - math.cos(angle)) + straight * math.sin(angle)
     return dict(pitch_curvature=1.0 / radius, pitch_start=start, pitch_length=arc,
                 level_start=cfg.get("level_start", start + arc + straight),
-                level_height=obstacle_height(terrain) if open_step else -math.inf,
+                level_height=level_z if open_step else -math.inf,
                 relax_t0=cfg.get("relax_t0", tail_lifts), relax_duration=cfg.get("relax_duration", 5.0))
 
 

@@ -80,10 +80,11 @@ def test_a_lagging_head_is_levelled_off_above_the_lip():
     """At 0.70 m this design's third pitch joint lags its target; levelled off on the
     script's schedule alone, the sweep's run of it tipped the head forward 0.6 m up and
     drove it under the slab (underside 0.66 m). Closed loop, the level-off waits for the
-    head axle to be level with the top (a gate that never opened would never level off)."""
+    head axle to be as high as planned (a gate that never opened would never level off)."""
     terrain = build_terrain("step", height=0.70, riser=False, top_length=3.0)
     params = ftl_params(MID, terrain, CFG, 0.02)
-    assert float(params.program.level_height) == pytest.approx(0.70)
+    # planned: the head axle ends HEAD_CLEARANCE + r above the top after a level-off of R
+    assert float(params.program.level_height) == pytest.approx(0.70 + 0.05 - 0.15 + MID.wheel_radius)
     riser = ftl_params(MID, build_terrain("step", height=0.70, riser=True), CFG, 0.02)
     assert float(riser.program.level_height) == -math.inf  # riser steps: open loop, as before
     traj = simulate(compile_scene(MID, terrain), jax_controller(FTL, params), 32.0)
