@@ -97,11 +97,11 @@ def head_lead(radius: float, angle: float, l: float, samples: int = 512) -> floa
     a long module swings its head forward, low, before it pitches up."""
     arc = radius * angle
     u = np.linspace(0.0, arc + 2.0 * l, samples)  # head distance past the arc's start
-    s1 = u - 2.0 * l  # axle 1
-    x1 = np.where(s1 < 0.0, s1, radius * np.sin(np.clip(s1, 0.0, arc) / radius)
-                  + np.maximum(s1 - arc, 0.0) * math.cos(angle))
+    s1 = u - 2.0 * l  # axle 1: on the flat, then on the arc (it reaches the arc's end last)
+    x1 = np.where(s1 < 0.0, s1, radius * np.sin(np.maximum(s1, 0.0) / radius))
     theta = np.clip(u - l, 0.0, arc) / radius
-    return float(max(np.max(x1 + 2.0 * l * np.cos(theta)), radius * math.sin(angle)))
+    # the last sample is the arc's end, R sin(angle) + 2 l cos(angle): never below R sin(angle)
+    return float(np.max(x1 + 2.0 * l * np.cos(theta)))
 
 
 def corner_radius(design: RobotDesign) -> float:
