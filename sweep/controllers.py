@@ -17,7 +17,8 @@ from models.robot.design import RobotDesign
 from models.terrain.base import Terrain
 from sweep.episode import ControllerDef
 
-HEAD_CLEARANCE = 0.05  # the operator lifts the head axle this far above an obstacle's top [m]
+HEAD_CLEARANCE = 0.05  # the operator lifts the head's wheels this far above an obstacle's top [m]
+# (the curve starts at axle height r, so the head axle ends r + HEAD_CLEARANCE above it)
 CORNER_RADIUS = 0.2  # default centreline radius of the L-corridor turn [m]: unless the design
 # needs more (corner_radius)
 RISER_PRESS = -0.01  # the climb path runs this far inside the riser plane (< 0: 1 cm in front of it) [m]
@@ -55,7 +56,7 @@ def obstacle_height(terrain: Terrain) -> float:
 
 def climb_program(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any], v: float) -> dict:
     """Pitch up by `climb_angle` (default 90 deg: up the riser, wheels against it), climb
-    straight, then level off so the head axle ends HEAD_CLEARANCE above the obstacle (the
+    straight, then level off so the head's wheels end HEAD_CLEARANCE above the obstacle (the
     operator sees its height, and whether it has a riser). By default the pitch-up arc
     ends with the head's wheels just touching the riser plane."""
     radius = cfg.get("pitch_radius", 0.15)

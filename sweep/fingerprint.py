@@ -5,10 +5,18 @@ neither sees an edit to the controller or the models: results stored before such
 and resumed after it would mix two codes in one table. Hashing the files that build,
 control and judge an episode (not those that only plan, store or present results) lets a
 resume say so, and a replay explain a mismatch.
+
+What is hashed is each file's meaning, not its bytes: Python as its syntax tree without
+docstrings, MJCF without XML comments, TOML as parsed. So a comment, a docstring or a line
+break does not flag a resume; any change to a statement, a literal or an attribute does.
 """
 from __future__ import annotations
 
+import ast
 import hashlib
+import json
+import tomllib
+import xml.etree.ElementTree as ET
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,10 +41,45 @@ def source_files(root: Path = ROOT) -> list[Path]:
     return files
 
 
-def code_fingerprint(root: Path = ROOT) -> str:
-    """16 hex digits of sha256 over the outcome-deciding files' paths and bytes."""
+def _without_docstrings(tree: ast.AST) -> ast.AST:
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                and body and isinstance(body[0], ast.Expr)
+                and isinstance(body[0].value, ast.Constant) and isinstance(body[0].value.value, str)):
+            node.body = body[1:]
+    return tree
+
+
+def _meaning(path: Path) -> bytes:
+    """What of a file can change an outcome; a file that does not parse counts by its bytes
+    (it fails the run anyway)."""
+    data = path.read_bytes()
+    try:
+        if path.suffix == ".py":
+            return ast.dump(_without_docstrings(ast.parse(data))).encode()
+        if path.suffix == ".xml":
+            return ET.canonicalize(data.decode(), with_comments=False).encode()
+        if path.suffix == ".toml":
+            return json.dumps(tomllib.loads(data.decode()), sort_keys=True, default=str).encode()
+    except (SyntaxError, ValueError, ET.ParseError, tomllib.TOMLDecodeError):
+        pass
+    return data
+
+
+def _digest(root: Path, content) -> str:
     h = hashlib.sha256()
     for path in source_files(root):
         h.update(path.relative_to(root).as_posix().encode() + b"\0")
-        h.update(path.read_bytes() + b"\0")
+        h.update(content(path) + b"\0")
     return h.hexdigest()[:16]
+
+
+def code_fingerprint(root: Path = ROOT) -> str:
+    """16 hex digits of sha256 over the outcome-deciding files' paths and meanings."""
+    return _digest(root, _meaning)
+
+
+def byte_fingerprint(root: Path = ROOT) -> str:
+    """The fingerprint folders stored before it hashed meaning carry: over the bytes."""
+    return _digest(root, Path.read_bytes)

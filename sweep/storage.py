@@ -21,7 +21,7 @@ from typing import Any, Iterable
 
 import pandas as pd
 
-from sweep.fingerprint import code_fingerprint
+from sweep.fingerprint import byte_fingerprint, code_fingerprint
 
 SCHEMA_VERSION = 1
 MANIFEST = "manifest.jsonl"
@@ -160,15 +160,13 @@ class Store:
     """An open output folder. `done` holds the ids of chunks already on disk."""
 
     def __init__(self, out_dir: Path, header: dict, done: dict[str, dict],
-                 resume_note: dict | None = None):
+                 resume_note: dict | None = None, code_changed: tuple | None = None):
         self.out_dir, self.header = out_dir, header
         self.entries = dict(done)
         self._ids: dict[str, set[str]] = {}
         self._resume_note = resume_note  # written before this session's first chunk
         # (stored, now) when this resume runs other outcome-deciding code than the header's
-        code = resume_note and resume_note.get("code")
-        self.code_changed = (header.get("code"), code) if code and code != header.get("code") \
-            else None
+        self.code_changed = code_changed
 
     @property
     def done(self) -> set[str]:
@@ -330,7 +328,9 @@ def _resume(out: Path, new: dict) -> Store:
         os.fsync(f.fileno())
     note = {"kind": "resume", "created": new["created"], "device": new["device"],
             "versions": new["versions"], "code": new["code"]}
-    return Store(out, old, chunks, note)
+    stored = old.get("code")
+    same = stored is not None and stored in (new["code"], byte_fingerprint())
+    return Store(out, old, chunks, note, None if same else (stored, new["code"]))
 
 
 def load_results(out_dir: str | os.PathLike, columns: list[str] | None = None) -> pd.DataFrame:

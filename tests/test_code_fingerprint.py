@@ -12,10 +12,21 @@ from test_storage import rows, study
 
 
 def _tree(root):
-    for rel, text in {"controller_jax/ftl.py": "a = 1\n", "models/robot/robot.xml": "<mujoco/>\n",
+    for rel, text in {"controller_jax/ftl.py": 'def f():\n    """Eq. 1."""\n    return 1\n',
+                      "models/robot/robot.xml": '<mujoco><geom size="0.05"/></mujoco>\n',
+                      "models/terrain.toml": "height = 0.2\n",
                       "sweep/native.py": "b = 2\n", "sweep/report.py": "c = 3\n"}.items():
         (root / rel).parent.mkdir(parents=True, exist_ok=True)
         (root / rel).write_text(text)
+
+
+def _edited(root, rel, old, new):
+    before = (root / rel).read_text()
+    (root / rel).write_text(before.replace(old, new))
+    assert (root / rel).read_text() != before, (rel, old)
+    fp = code_fingerprint(root)
+    (root / rel).write_text(before)
+    return fp
 
 
 def test_fingerprint_follows_outcome_code_only(tmp_path):
@@ -26,13 +37,42 @@ def test_fingerprint_follows_outcome_code_only(tmp_path):
     (tmp_path / "sweep/__pycache__").mkdir()
     (tmp_path / "sweep/__pycache__/native.cpython-311.pyc").write_bytes(b"\0")
     assert code_fingerprint(tmp_path) == base
-    for rel in ("controller_jax/ftl.py", "models/robot/robot.xml", "sweep/native.py"):
-        before = (tmp_path / rel).read_text()
-        (tmp_path / rel).write_text(before + "# edit\n")
-        assert code_fingerprint(tmp_path) != base, rel
-        (tmp_path / rel).write_text(before)
+    for rel, old, new in [("controller_jax/ftl.py", "return 1", "return 2"),
+                          ("models/robot/robot.xml", '"0.05"', '"0.06"'),
+                          ("models/terrain.toml", "0.2", "0.3"),
+                          ("sweep/native.py", "b = 2", "b = 2.5")]:
+        assert _edited(tmp_path, rel, old, new) != base, rel
     (tmp_path / "models/new.py").write_text("")  # a new module counts too
     assert code_fingerprint(tmp_path) != base
+
+
+def test_comments_docstrings_and_layout_leave_the_fingerprint_alone(tmp_path):
+    _tree(tmp_path)
+    base = code_fingerprint(tmp_path)
+    for rel, old, new in [("controller_jax/ftl.py", '"""Eq. 1."""', '"""Eq. (1), reworded."""'),
+                          ("controller_jax/ftl.py", "return 1", "return (1)  # why"),
+                          ("models/robot/robot.xml", "<geom", "<!-- wheel --><geom"),
+                          ("models/terrain.toml", "height = 0.2", "# [m]\nheight   = 0.2")]:
+        assert _edited(tmp_path, rel, old, new) == base, (rel, new)
+    # a string that is not a docstring is code
+    assert _edited(tmp_path, "sweep/native.py", "b = 2", "b = 2\n'x'") != base
+
+
+def test_a_folder_stored_under_the_byte_fingerprint_resumes_unflagged(tmp_path):
+    s, out = study(), tmp_path / "out"
+    chunks = plan_chunks(episodes(s), 3)
+    store = open_store(out, s, "native", "cpu", 3)
+    store.write_chunk(chunks[0].chunk_id, rows(chunks[0]))
+    lines = (out / "manifest.jsonl").read_text().splitlines()
+    header = json.loads(lines[0])
+    assert header["code"] == code_fingerprint() != fingerprint.byte_fingerprint()
+    header["code"] = fingerprint.byte_fingerprint()  # as the bytes-hashing code wrote it
+    (out / "manifest.jsonl").write_text("\n".join([json.dumps(header)] + lines[1:]) + "\n")
+    assert open_store(out, s, "native", "cpu", 3, resume=True).code_changed is None
+    header["code"] = "0" * 16
+    (out / "manifest.jsonl").write_text("\n".join([json.dumps(header)] + lines[1:]) + "\n")
+    assert open_store(out, s, "native", "cpu", 3, resume=True).code_changed == \
+        ("0" * 16, code_fingerprint())
 
 
 def test_the_repository_fingerprint_covers_the_controller_and_not_the_cli():
