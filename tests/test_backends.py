@@ -18,32 +18,13 @@ from sweep.runner import build_chunk
 from sweep.storage import plan_chunks
 from sweep.study import episodes, loads_study
 
-CROSS = """
-[study]
-name = "cross_check"
-seed = 11
-sampling = "grid"
-trials = 1
+from small_study import small_study
 
-[design]
-n_modules = 3
-total_mass = 3.0
-link_length = [0.08, 0.1]
-
-[terrain]
-family = "step"
-riser = true
-height = { min = 0.02, max = 0.32, step = 0.02 }
-
-[controller]
-kind = "ftl"
-operator = "box_climb"
-speed = 0.25
-
-[episode]
-duration = 12.0
-control_dt = 0.02
-"""
+CROSS = small_study(
+    "cross_check", 11, {"family": "step", "riser": True,
+                        "height": {"min": 0.02, "max": 0.32, "step": 0.02}},
+    design={"link_length": [0.08, 0.1]}, controller={"operator": "box_climb"},
+    episode={"duration": 12.0})
 
 
 def test_stacked_model_equals_a_fresh_compile_of_each_instance():

@@ -12,34 +12,10 @@ from sweep import build, native_batch
 from sweep.assemble import episode_spec
 from sweep.study import episodes, loads_study
 
-STUDY = """
-[study]
-name = "shared_scenes"
-seed = 4
-sampling = "grid"
-trials = 2
+from small_study import small_study
 
-[design]
-n_modules = 3
-total_mass = 3.0
-
-[terrain]
-family = "step"
-height = [0.05, 0.08]
-riser = true
-
-[controller]
-kind = "ftl"
-operator = "straight"
-speed = 0.3
-
-[episode]
-duration = 1.0
-control_dt = 0.02
-
-[randomize]
-sensor_noise = 0.005
-"""
+STUDY = small_study("shared_scenes", 4, {"family": "step", "height": [0.05, 0.08], "riser": True},
+                    trials=2, controller={"speed": 0.3}, randomize={"sensor_noise": 0.005})
 
 
 def _specs():

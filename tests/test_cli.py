@@ -11,30 +11,10 @@ import pytest
 from sweep.cli import main
 from sweep.storage import load_results
 
-SMALL = """
-[study]
-name = "cli_small"
-seed = 3
-sampling = "grid"
-trials = 1
+from small_study import small_study
 
-[design]
-n_modules = 3
-total_mass = 3.0
-
-[terrain]
-family = "flat"
-distance = [0.3, 1.5]
-
-[controller]
-kind = "ftl"
-operator = "straight"
-speed = 0.2
-
-[episode]
-duration = 6.0
-control_dt = 0.02
-"""
+SMALL = small_study("cli_small", 3, {"family": "flat", "distance": [0.3, 1.5]},
+                    controller={"speed": 0.2}, episode={"duration": 6.0})
 
 
 def _write(tmp_path: Path, text: str, name: str = "study.toml") -> Path:

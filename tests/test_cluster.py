@@ -19,33 +19,11 @@ from sweep.study import loads_study
 
 ray = pytest.importorskip("ray")
 
-STUDY = """
-[study]
-name = "ray_test"
-seed = 9
-sampling = "grid"
-trials = 2
+from small_study import FRICTION, small_study
 
-[design]
-n_modules = 3
-total_mass = 3.0
-
-[terrain]
-family = "flat"
-distance = [0.2, 0.4, 0.6]
-
-[controller]
-kind = "ftl"
-operator = "straight"
-speed = [0.15, 0.25]
-
-[episode]
-duration = 4.0
-control_dt = 0.02
-
-[randomize]
-friction_scale = { distribution = "uniform", min = 0.8, max = 1.2 }
-"""
+STUDY = small_study("ray_test", 9, {"family": "flat", "distance": [0.2, 0.4, 0.6]}, trials=2,
+                    controller={"speed": [0.15, 0.25]}, episode={"duration": 4.0},
+                    randomize=FRICTION)
 
 
 @pytest.fixture(scope="module")

@@ -8,38 +8,16 @@ from sweep.runner import run_study
 from sweep.storage import load_results
 from sweep.study import loads_study
 
-STUDY = """
-[study]
-name = "determinism"
-seed = 21
-sampling = "random"
-samples = 4
-trials = 2
+from small_study import FRICTION, small_study
 
-[design]
-n_modules = 3
-total_mass = 3.0
-link_length = { distribution = "uniform", min = 0.08, max = 0.1 }
-
-[terrain]
-family = "step"
-riser = true
-height = { min = 0.05, max = 0.2, step = 0.05 }
-
-[controller]
-kind = "ftl"
-operator = "box_climb"
-speed = 0.25
-
-[episode]
-duration = 2.0
-control_dt = 0.02
-
-[randomize]
-friction_scale = { distribution = "uniform", min = 0.8, max = 1.2 }
-sensor_noise = 0.005
-start_yaw_deg = { distribution = "normal", mean = 0.0, std = 2.0 }
-"""
+STUDY = small_study(
+    "determinism", 21, {"family": "step", "riser": True,
+                        "height": {"min": 0.05, "max": 0.2, "step": 0.05}},
+    trials=2, study={"sampling": "random", "samples": 4},
+    design={"link_length": {"distribution": "uniform", "min": 0.08, "max": 0.1}},
+    controller={"operator": "box_climb"}, episode={"duration": 2.0},
+    randomize={**FRICTION, "sensor_noise": 0.005,
+               "start_yaw_deg": {"distribution": "normal", "mean": 0.0, "std": 2.0}})
 
 
 def _rows(tmp_path, name, text=STUDY):

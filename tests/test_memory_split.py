@@ -11,30 +11,9 @@ from sweep.runner import ChunkRunner, out_of_memory, run_study
 from sweep.storage import load_results
 from sweep.study import loads_study
 
-STUDY = """
-[study]
-name = "memory_split"
-seed = 6
-sampling = "grid"
-trials = 1
+from small_study import small_study
 
-[design]
-n_modules = 3
-total_mass = 3.0
-
-[terrain]
-family = "flat"
-distance = [0.2, 0.3, 0.4, 0.5, 0.6]
-
-[controller]
-kind = "ftl"
-operator = "straight"
-speed = 0.25
-
-[episode]
-duration = 1.0
-control_dt = 0.02
-"""
+STUDY = small_study("memory_split", 6, {"family": "flat", "distance": [0.2, 0.3, 0.4, 0.5, 0.6]})
 
 
 def test_oversized_chunk_is_split_and_rows_match(tmp_path, monkeypatch):

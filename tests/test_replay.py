@@ -24,31 +24,10 @@ from sweep.runner import run_study
 from sweep.storage import load_results
 from sweep.study import loads_study
 
-STUDY = """
-[study]
-name = "replay_tiny"
-seed = 1
-trials = 2
+from small_study import FRICTION, small_study
 
-[design]
-n_modules = 3
-total_mass = 3.0
-
-[terrain]
-family = "flat"
-distance = 0.3
-
-[controller]
-kind = "ftl"
-operator = "straight"
-speed = 0.25
-
-[episode]
-duration = 4.0
-
-[randomize]
-friction_scale = { distribution = "uniform", min = 0.8, max = 1.2 }
-"""
+STUDY = small_study("replay_tiny", 1, {"family": "flat", "distance": 0.3}, trials=2,
+                    episode={"duration": 4.0}, randomize=FRICTION)
 
 
 @pytest.fixture(scope="module")

@@ -15,33 +15,11 @@ import pytest
 
 from sweep.storage import load_results
 
-STUDY = """
-[study]
-name = "kill_test"
-seed = 5
-sampling = "grid"
-trials = 2
+from small_study import FRICTION, small_study
 
-[design]
-n_modules = 3
-total_mass = 3.0
-
-[terrain]
-family = "flat"
-distance = [0.2, 0.4, 0.6]
-
-[controller]
-kind = "ftl"
-operator = "straight"
-speed = [0.15, 0.25]
-
-[episode]
-duration = 3.0
-control_dt = 0.02
-
-[randomize]
-friction_scale = { distribution = "uniform", min = 0.8, max = 1.2 }
-"""
+STUDY = small_study("kill_test", 5, {"family": "flat", "distance": [0.2, 0.4, 0.6]}, trials=2,
+                    controller={"speed": [0.15, 0.25]}, episode={"duration": 3.0},
+                    randomize=FRICTION)
 
 
 def _run(study: Path, out: Path, *extra: str) -> subprocess.Popen:

@@ -12,30 +12,10 @@ from sweep.runner import run_study
 from sweep.storage import StorageError, load_results, read_manifest
 from sweep.study import episodes, loads_study
 
-STUDY = """
-[study]
-name = "plan_check"
-seed = 8
-sampling = "grid"
-trials = 1
+from small_study import small_study
 
-[design]
-n_modules = 3
-total_mass = 3.0
-
-[terrain]
-family = "flat"
-distance = [0.2, 0.3, 0.4, 0.5, 0.6, 0.7]
-
-[controller]
-kind = "ftl"
-operator = "straight"
-speed = 0.3
-
-[episode]
-duration = 0.3
-control_dt = 0.02
-"""
+STUDY = small_study("plan_check", 8, {"family": "flat", "distance": [0.2, 0.3, 0.4, 0.5, 0.6, 0.7]},
+                    controller={"speed": 0.3}, episode={"duration": 0.3})
 
 
 @pytest.fixture(scope="module")

@@ -60,31 +60,10 @@ print(json.dumps({"devices": len(devices), "shards": len(shards), "same": same, 
                   "device_column": json.loads(open(sys.argv[2] + "/manifest.jsonl").readline())["device"]}))
 '''
 
-STUDY = """
-[study]
-name = "sharding"
-seed = 4
-sampling = "grid"
-trials = 2
+from small_study import small_study
 
-[design]
-n_modules = 3
-total_mass = 3.0
-link_length = [0.08, 0.1]
-
-[terrain]
-family = "flat"
-distance = [0.5, 1.0]
-
-[controller]
-kind = "ftl"
-operator = "straight"
-speed = 0.25
-
-[episode]
-duration = 0.3
-control_dt = 0.02
-"""
+STUDY = small_study("sharding", 4, {"family": "flat", "distance": [0.5, 1.0]}, trials=2,
+                    design={"link_length": [0.08, 0.1]}, episode={"duration": 0.3})
 
 
 def test_four_device_sharding_matches_one_device_and_the_engine_stores_it(tmp_path):

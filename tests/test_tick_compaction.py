@@ -11,30 +11,12 @@ from sweep.metrics import Outcome
 from sweep.storage import plan_chunks
 from sweep.study import episodes, loads_study
 
-STUDY = """
-[study]
-name = "tick_compaction"
-seed = 3
-sampling = "grid"
-trials = 1
+from small_study import small_study
 
-[design]
-n_modules = 3
-total_mass = 3.0
-
-[terrain]
-family = "flat"
-distance = [0.02, 0.07, 0.12, 0.17, 0.22, 0.27, 0.32, 0.37, 0.42, 0.47, 0.52, 0.57, 0.62, 0.67, 0.72, 9.0]
-
-[controller]
-kind = "ftl"
-operator = "straight"
-speed = 0.3
-
-[episode]
-duration = 5.5
-control_dt = 0.02
-"""
+STUDY = small_study(
+    "tick_compaction", 3,
+    {"family": "flat", "distance": [round(0.02 + 0.05 * i, 2) for i in range(15)] + [9.0]},
+    controller={"speed": 0.3}, episode={"duration": 5.5})
 
 
 def test_compacted_ticks_give_the_metrics_of_ticking_everything(monkeypatch):
