@@ -9,6 +9,7 @@ rise against tread, one panel per design, marker = simulated, colour = predicted
 from __future__ import annotations
 
 import ast
+import math
 import os
 
 import numpy as np
@@ -16,10 +17,13 @@ import pandas as pd
 
 
 def _first(value) -> float:
-    """The first riser / tread of a stored array column ('(0.2, 0.2)' or a list)."""
+    """The first riser / tread of a stored array column ('(0.2, 0.2)' or a list); NaN for
+    an empty one (a single riser has no tread)."""
     if isinstance(value, str):
         value = ast.literal_eval(value)  # a stored tuple: "(0.2,)" is no JSON
-    return float(value[0]) if hasattr(value, "__len__") else float(value)
+    if not hasattr(value, "__len__"):
+        return float(value)
+    return float(value[0]) if len(value) else math.nan
 
 
 def stair_rows(df: pd.DataFrame) -> pd.DataFrame:

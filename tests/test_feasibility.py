@@ -26,6 +26,14 @@ def test_counts_per_design_and_agreement():
     assert t.loc[0.1, "predicted_not_climbed"] == 1 and t.loc[0.1, "episodes"] == 2
 
 
+def test_a_single_riser_staircase_has_no_tread():
+    one = pd.DataFrame([{"design.link_length": 0.08, "terrain.rises": "(0.2,)",
+                         "terrain.treads": "()", "predicted_feasible": True, "outcome": "success"}])
+    rows = stair_rows(pd.concat([_df(), one], ignore_index=True))
+    assert rows["tread"].isna().sum() == 1 and rows["rise"].notna().all()
+    assert feasibility_table(rows)["episodes"].sum() == 6
+
+
 def test_report_files_and_nothing_without_stairs(tmp_path):
     written = write_feasibility(_df(), str(tmp_path), "note")
     assert sorted(p.rsplit("/", 1)[1] for p in written) == ["feasibility.csv", "feasibility.md",
