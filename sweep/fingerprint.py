@@ -83,3 +83,9 @@ def code_fingerprint(root: Path = ROOT) -> str:
 def byte_fingerprint(root: Path = ROOT) -> str:
     """The fingerprint folders stored before it hashed meaning carry: over the bytes."""
     return _digest(root, Path.read_bytes)
+
+
+def same_code(stored: str | None, now: str, root: Path = ROOT) -> bool:
+    """Whether a stored fingerprint is this code's (`now`, its code_fingerprint), or this
+    code's byte fingerprint, as folders stored before hashing meaning carry."""
+    return stored is not None and (stored == now or stored == byte_fingerprint(root))

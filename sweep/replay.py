@@ -89,13 +89,13 @@ def _mismatch_note(header: dict) -> str:
     if header.get("backend") == "mjx":
         return ("the sweep ran on the mjx backend and the replay on native MuJoCo, whose "
                 "contacts and solver differ: the two may legitimately disagree")
-    from sweep.fingerprint import byte_fingerprint, code_fingerprint
+    from sweep.fingerprint import code_fingerprint, same_code
     from sweep.storage import package_versions
     then = header.get("versions", {})
     changed = [f"{k} {then.get(k)} -> {v}" for k, v in package_versions().items()
                if then.get(k) != v]
     code = code_fingerprint()
-    if header.get("code") not in (code, byte_fingerprint()):
+    if not same_code(header.get("code"), code):
         changed.append(f"the code (fingerprint {header.get('code') or 'not recorded'} -> {code})")
     return ("a native replay should reproduce a native run; changed since the sweep: "
             + (", ".join(changed) or "no package version, not the code (the machine?)"))

@@ -21,7 +21,7 @@ from typing import Any, Iterable
 
 import pandas as pd
 
-from sweep.fingerprint import byte_fingerprint, code_fingerprint
+from sweep.fingerprint import code_fingerprint, same_code
 
 SCHEMA_VERSION = 1
 MANIFEST = "manifest.jsonl"
@@ -329,8 +329,8 @@ def _resume(out: Path, new: dict) -> Store:
     note = {"kind": "resume", "created": new["created"], "device": new["device"],
             "versions": new["versions"], "code": new["code"]}
     stored = old.get("code")
-    same = stored is not None and stored in (new["code"], byte_fingerprint())
-    return Store(out, old, chunks, note, None if same else (stored, new["code"]))
+    changed = None if same_code(stored, new["code"]) else (stored, new["code"])
+    return Store(out, old, chunks, note, changed)
 
 
 def load_results(out_dir: str | os.PathLike, columns: list[str] | None = None) -> pd.DataFrame:

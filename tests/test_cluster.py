@@ -17,9 +17,9 @@ from sweep.runner import run_study
 from sweep.storage import load_results
 from sweep.study import loads_study
 
-ray = pytest.importorskip("ray")
-
 from small_study import FRICTION, small_study
+
+ray = pytest.importorskip("ray")
 
 STUDY = small_study("ray_test", 9, {"family": "flat", "distance": [0.2, 0.4, 0.6]}, trials=2,
                     controller={"speed": [0.15, 0.25]}, episode={"duration": 4.0},

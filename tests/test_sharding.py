@@ -18,6 +18,8 @@ import os
 import subprocess
 import sys
 
+from small_study import small_study
+
 SCRIPT = r'''
 import json, sys
 import jax
@@ -59,8 +61,6 @@ print(json.dumps({"devices": len(devices), "shards": len(shards), "same": same, 
                   "outcomes": one.outcome.tolist(), "stored": stored,
                   "device_column": json.loads(open(sys.argv[2] + "/manifest.jsonl").readline())["device"]}))
 '''
-
-from small_study import small_study
 
 STUDY = small_study("sharding", 4, {"family": "flat", "distance": [0.5, 1.0]}, trials=2,
                     design={"link_length": [0.08, 0.1]}, episode={"duration": 0.3})
