@@ -11,7 +11,7 @@ import jax.numpy as jnp
 from controller_jax import curve as cv
 from controller_jax.pytree import pytree_dataclass, static_field
 from controller_jax.types import Control, Geometry, Observation
-from controller_jax.wheels import wheel_speeds
+from controller_jax.wheels import speed_limit, wheel_speeds
 
 
 @pytree_dataclass
@@ -34,6 +34,7 @@ class FTLParams:
     wave_length: jax.Array  # packet wavelength (= its length, one period) [m]
     wave_speed: jax.Array  # packet speed along the body, tail -> head [m/s]
     roll_rate: jax.Array  # max |dPsi/dt| [rad/s]
+    wheel_speed_max: jax.Array  # fastest ground speed a wheel servo reaches [m/s] (inf: none)
     cells_per_link: int = static_field(default=8)
     margin_links: int = static_field(default=4)
 
@@ -80,7 +81,7 @@ def make_params(geometry: Geometry, dt=0.02, **overrides) -> FTLParams:
         auto_relax_yaw=jnp.zeros(n, bool), auto_relax_pitch=jnp.ones(n - 1, bool),
         auto_wave=jnp.asarray(False), stuck_window=f(3.0), stuck_min_progress=f(0.02),
         wave_amplitude=0.5 * geometry.pitch_limit * jnp.pi / lam, wave_length=lam,
-        wave_speed=f(1.0) * L, roll_rate=f(1.0),
+        wave_speed=f(1.0) * L, roll_rate=f(1.0), wheel_speed_max=f(jnp.inf),
     )
     kw.update({k: _leaf(x) for k, x in overrides.items()})
     return FTLParams(**kw)
@@ -165,6 +166,9 @@ def ftl_step(params: FTLParams, state: FTLState, obs: Observation, cmd: Command)
     # The relax window includes its end tick, so the rebuilt targets come out unshifted.
     relaxing = adapting | state.adapting
     v = cmd.v * jnp.where(relaxing, p.adapt_speed_scale, 1.0)
+    # The curve moves no faster than the wheels can drive the body along it.
+    v = speed_limit(curve, v, g.wheel_offset, p.wheel_speed_max, cmd.kappa_yaw,
+                    cmd.kappa_pitch, Psi)
     ds = v * p.dt
     curve = cv.advance(curve, ds, cmd.kappa_yaw, cmd.kappa_pitch)
 

@@ -21,6 +21,7 @@ HEAD_CLEARANCE = 0.05  # the operator lifts the head's wheels this far above an 
 # (the curve starts at axle height r, so the head axle ends r + HEAD_CLEARANCE above it)
 CORNER_RADIUS = 0.2  # default centreline radius of the L-corridor turn [m]: unless the design
 # needs more (corner_radius)
+PITCH_RADIUS = 0.15  # default radius of the climb's pitch-up arc [m]
 RISER_PRESS = -0.01  # the climb path runs this far inside the riser plane (< 0: 1 cm in front of it) [m]
 _OPERATORS = {"straight": operators.STRAIGHT, "turn": operators.TURN,
               "l_corridor": operators.L_CORRIDOR, "box_climb": operators.BOX}
@@ -59,7 +60,7 @@ def climb_program(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any], v:
     straight, then level off so the head's wheels end HEAD_CLEARANCE above the obstacle (the
     operator sees its height, and whether it has a riser). By default the pitch-up arc
     ends with the head's wheels just touching the riser plane."""
-    radius = cfg.get("pitch_radius", 0.15)
+    radius = cfg.get("pitch_radius", PITCH_RADIUS)
     angle = cfg.get("climb_angle", math.pi / 2)
     arc = cfg.get("pitch_length", radius * angle)
     angle = arc / radius
@@ -111,11 +112,21 @@ def corner_radius(design: RobotDesign) -> float:
     return max(CORNER_RADIUS, 2.0 * design.link_length / design.yaw_limit)
 
 
+def drive_speed(design: RobotDesign, v: float, kappa_yaw: float) -> float:
+    """The operator's speed [m/s]: the study's v, or less where eq. (4) would ask a wheel
+    for more than its servo's no-load speed: on the program's sharpest turn |kappa_yaw|
+    (after eq. 3 rolling) the outer wheel runs at (1 + kappa l_w) v. The FTL step limits v
+    the same way (controller_jax.wheels.speed_limit); driving within it here keeps the
+    script's head distance d = v t the one the curve has travelled."""
+    demand = 1.0 + abs(kappa_yaw) * design.track_width / 2.0
+    return min(v, design.max_ground_speed / demand)
+
+
 def ftl_params(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any],
                control_dt: float) -> operators.ControllerParams:
-    v = cfg.get("speed", 0.25)
     kind = _OPERATORS[cfg.get("operator", "straight")]
-    prog: dict[str, Any] = dict(Psi=cfg.get("roll", 0.0), t_start=cfg.get("t_start", 0.0))
+    Psi = cfg.get("roll", 0.0)
+    prog: dict[str, Any] = dict(Psi=Psi, t_start=cfg.get("t_start", 0.0))
     if kind == operators.TURN:
         sign = -1.0 if cfg.get("turn_direction", "left") == "right" else 1.0
         prog.update(turn_curvature=sign / cfg.get("turn_radius", 1.0),
@@ -125,7 +136,11 @@ def ftl_params(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any],
         radius = cfg.get("turn_radius", corner_radius(design))
         default_start = -radius - terrain.start_xy[0] if terrain.family == "l_corridor" else 0.0
         prog.update(turn_curvature=1.0 / radius, turn_start=cfg.get("turn_start", default_start))
-    elif kind == operators.BOX:
+    # Rolling by Psi turns the climb's pitch arc partly into yaw (eq. 3).
+    pitch = 1.0 / cfg.get("pitch_radius", PITCH_RADIUS) if kind == operators.BOX else 0.0
+    turn = max(abs(math.cos(Psi) * prog.get("turn_curvature", 0.0)), abs(math.sin(Psi) * pitch))
+    v = drive_speed(design, cfg.get("speed", 0.25), turn)
+    if kind == operators.BOX:
         prog.update(climb_program(design, terrain, cfg, v))
     overrides = {k: cfg[k] for k in _FTL_KEYS if k in cfg}
     if "adaptation" in cfg:
@@ -133,7 +148,8 @@ def ftl_params(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any],
     if "recovery" in cfg:
         overrides["auto_wave"] = bool(cfg["recovery"])
     return operators.ControllerParams(
-        ftl.make_params(geometry(design), control_dt, **overrides),
+        ftl.make_params(geometry(design), control_dt, wheel_speed_max=design.max_ground_speed,
+                        **overrides),
         operators.make_program(kind, v=v, **prog))
 
 

@@ -120,3 +120,25 @@ def test_l_corridor_turn_stays_inside_the_yaw_limit_for_long_modules():
         assert 1.0 / kappa >= CORNER_RADIUS - 1e-6
         if l < 0.1:
             assert abs(1.0 / kappa - CORNER_RADIUS) < 1e-6  # Table II's operator is unchanged
+
+
+def test_operator_drives_no_faster_than_the_outer_wheel_allows():
+    """Small wheels reach less ground speed (r x no-load rpm): on the corner the operator
+    slows to what eq. (4)'s outer wheel can do, so the script's d = v t stays the curve's
+    and the turn stays 90 deg. Where the wheels keep up the study's speed is kept exactly."""
+    from models.robot.design import RobotDesign
+    from models.terrain.families import build_terrain
+    from sweep.controllers import ftl_params
+
+    corridor = build_terrain("l_corridor", width=0.3)
+    small = RobotDesign(wheel_radius=0.03)  # 0.173 m/s at no load
+    prog = ftl_params(small, corridor, {"operator": "l_corridor", "speed": 0.15}, 0.02).program
+    outer = float(prog.v) * (1.0 + float(prog.turn_curvature) * small.track_width / 2)
+    np.testing.assert_allclose(outer, small.max_ground_speed, rtol=1e-6)
+    assert float(prog.v) < 0.15
+    table1 = ftl_params(RobotDesign(), corridor, {"operator": "l_corridor", "speed": 0.15}, 0.02)
+    assert float(table1.program.v) == np.float32(0.15)
+    step = build_terrain("step", height=0.4, riser=False)
+    climb = ftl_params(small, step, {"operator": "box_climb", "speed": 0.15}, 0.02)
+    assert float(climb.program.v) == np.float32(0.15)  # straight, and within the wheels' reach
+    assert np.isclose(float(climb.ftl.wheel_speed_max), small.max_ground_speed)

@@ -84,6 +84,22 @@ def test_joint_limits_hold_on_a_very_tight_curve():
     assert np.isclose(np.max(np.abs(np.asarray(ctl.phi))), float(GEOM.yaw_limit))  # saturated
 
 
+def test_curve_moves_no_faster_than_the_wheels_can_drive():
+    """wheel_speed_max caps v, not each wheel alone: the curve advances at the speed the
+    servos reach and every wheel keeps its eq. (4) share (here a 0.3 m turn, 0.4 m/s asked)."""
+    top = 0.288
+    p = params(wheel_speed_max=jnp.float32(top))
+    s, ctl = run(p, ftl.init_state(p), stack(obs(), 60), stack(cmd(0.4, 1 / 0.3), 60))
+    w = np.asarray(ctl.wheel_speed)
+    assert np.abs(w).max() <= top * (1 + 1e-5) and np.isclose(np.abs(w[-1]).max(), top, rtol=1e-4)
+    np.testing.assert_allclose(w[-1, 0, 0] / w[-1, 0, 1], (0.3 - 0.075) / (0.3 + 0.075), rtol=1e-4)
+    # from the first tick on (the turn is commanded then), at the outer wheel's share
+    np.testing.assert_allclose(float(s.s_head), 60 * DT * top / (1 + 0.075 / 0.3), rtol=1e-5)
+    free = params()  # no limit: the curve runs at the command
+    s, _ = run(free, ftl.init_state(free), stack(obs(), 60), stack(cmd(0.4, 1 / 0.3), 60))
+    np.testing.assert_allclose(float(s.s_head), 60 * DT * 0.4, rtol=1e-5)
+
+
 def test_manual_adaptation_rebuilds_curve_from_measured_angles():
     p = params(adapt_duration=jnp.float32(0.2))  # 10 ticks
     s, _ = stepped_curve(p)
