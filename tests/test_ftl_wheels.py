@@ -62,10 +62,8 @@ def test_axle_differential_is_the_yaw_rate_of_its_module():
     axle, else the driven wheels of one rigid chain disagree and slip. Head part-way into
     a turn and out of it again (straight behind the turn, the tail still straight)."""
     c = cv.straight_curve(L_LINK, N)
-    for ds, k in [(0.0905 * 7, 0.0), (0.0905 * 2.6, 1 / 0.3), (0.0905 * 1.3, -1 / 0.5),
-                  (0.0905 * 1.9, 0.0)]:
-        steps = int(round(ds / 0.0011))
-        for _ in range(steps):
+    for links, k in [(7, 0.0), (2.6, 1 / 0.3), (1.3, -1 / 0.5), (1.9, 0.0)]:
+        for _ in range(int(round(links * L_LINK / 0.0011))):
             c = ADVANCE(c, 0.0011, k, 0.0)
     v, ds = 0.2, 1e-4  # ds below one cell: the axles stay in their cells
     w = np.asarray(wheel_speeds(c, v, LW), np.float64)
