@@ -14,9 +14,9 @@ def axle_yaw_curvature(curve: Curve, Psi=0.0):
     part that carries axle k points along the curve's tangent at s_k and turns at
     v kappa_y(s_k) as the robot moves on. Axle k sits in cell 2 k N (N cells per link).
     """
-    ky, _ = roll(curve.kappa_yaw, curve.kappa_pitch, Psi)
-    n, c = curve.n_modules, curve.cells_per_link
-    return ky[2 * c * np.arange(n + 1)]
+    axles = 2 * curve.cells_per_link * np.arange(curve.n_modules + 1)
+    ky, _ = roll(curve.kappa_yaw[axles], curve.kappa_pitch[axles], Psi)
+    return ky
 
 
 def wheel_factors(curve: Curve, wheel_offset, Psi=0.0):
@@ -35,6 +35,12 @@ def wheel_speeds(curve: Curve, v, wheel_offset, Psi=0.0):
     return wheel_factors(curve, wheel_offset, Psi) * v
 
 
+def outer_wheel_factor(kappa_yaw, wheel_offset):
+    """Eq. (4)'s largest factor on a turn of curvature kappa_yaw: the outer wheel runs at
+    (1 + |kappa_y| l_w) v. Plain arithmetic, so floats (the operator) and arrays alike."""
+    return 1.0 + abs(kappa_yaw) * abs(wheel_offset)
+
+
 def speed_limit(curve: Curve, v, wheel_offset, wheel_speed_max, kappa_yaw, kappa_pitch,
                 Psi=0.0):
     """v scaled down, if need be, so that no wheel of eq. (4) is asked for more than
@@ -46,8 +52,8 @@ def speed_limit(curve: Curve, v, wheel_offset, wheel_speed_max, kappa_yaw, kappa
     step brings to an axle) and the head command (kappa_yaw, kappa_pitch) about to enter it.
     So it holds with no transient, and v stays steady through a turn.
     """
-    ky, _ = roll(curve.kappa_yaw[: 2 * curve.cells_per_link * curve.n_modules + 1],
-                 curve.kappa_pitch[: 2 * curve.cells_per_link * curve.n_modules + 1], Psi)
+    body = slice(0, 2 * curve.cells_per_link * curve.n_modules + 1)
+    ky, _ = roll(curve.kappa_yaw[body], curve.kappa_pitch[body], Psi)
     head, _ = roll(kappa_yaw, kappa_pitch, Psi)
-    demand = 1.0 + jnp.maximum(jnp.max(jnp.abs(ky)), jnp.abs(head)) * jnp.abs(wheel_offset)
+    demand = outer_wheel_factor(jnp.maximum(jnp.max(jnp.abs(ky)), jnp.abs(head)), wheel_offset)
     return jnp.sign(v) * jnp.minimum(jnp.abs(v), wheel_speed_max / demand)

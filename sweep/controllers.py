@@ -13,6 +13,7 @@ import numpy as np
 
 from controller_jax import ftl, operators
 from controller_jax.types import Geometry, Observation
+from controller_jax.wheels import outer_wheel_factor
 from models.robot.design import RobotDesign
 from models.terrain.base import Terrain
 from sweep.episode import ControllerDef
@@ -60,7 +61,7 @@ def climb_program(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any], v:
     straight, then level off so the head's wheels end HEAD_CLEARANCE above the obstacle (the
     operator sees its height, and whether it has a riser). By default the pitch-up arc
     ends with the head's wheels just touching the riser plane."""
-    radius = cfg.get("pitch_radius", PITCH_RADIUS)
+    radius = pitch_radius(cfg)
     angle = cfg.get("climb_angle", math.pi / 2)
     arc = cfg.get("pitch_length", radius * angle)
     angle = arc / radius
@@ -91,6 +92,11 @@ def climb_program(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any], v:
                 relax_t0=cfg.get("relax_t0", tail_lifts), relax_duration=cfg.get("relax_duration", 5.0))
 
 
+def pitch_radius(cfg: dict[str, Any]) -> float:
+    """The climb's pitch-up arc radius [m]: the study's, or PITCH_RADIUS."""
+    return cfg.get("pitch_radius", PITCH_RADIUS)
+
+
 def head_lead(radius: float, angle: float, l: float, samples: int = 512) -> float:
     """How far the head axle gets ahead of the pitch-up arc's start as the arc passes under
     the head module [m] (R sin(angle) if the axle rode on the arc). Eq. (2)'s first pitch
@@ -118,8 +124,8 @@ def drive_speed(design: RobotDesign, v: float, kappa_yaw: float) -> float:
     (after eq. 3 rolling) the outer wheel runs at (1 + kappa l_w) v. The FTL step limits v
     the same way (controller_jax.wheels.speed_limit); driving within it here keeps the
     script's head distance d = v t the one the curve has travelled."""
-    demand = 1.0 + abs(kappa_yaw) * design.track_width / 2.0
-    return min(v, design.max_ground_speed / demand)
+    outer = outer_wheel_factor(kappa_yaw, design.track_width / 2.0)
+    return min(v, design.max_ground_speed / outer)
 
 
 def ftl_params(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any],
@@ -137,7 +143,7 @@ def ftl_params(design: RobotDesign, terrain: Terrain, cfg: dict[str, Any],
         default_start = -radius - terrain.start_xy[0] if terrain.family == "l_corridor" else 0.0
         prog.update(turn_curvature=1.0 / radius, turn_start=cfg.get("turn_start", default_start))
     # Rolling by Psi turns the climb's pitch arc partly into yaw (eq. 3).
-    pitch = 1.0 / cfg.get("pitch_radius", PITCH_RADIUS) if kind == operators.BOX else 0.0
+    pitch = 1.0 / pitch_radius(cfg) if kind == operators.BOX else 0.0
     turn = max(abs(math.cos(Psi) * prog.get("turn_curvature", 0.0)), abs(math.sin(Psi) * pitch))
     v = drive_speed(design, cfg.get("speed", 0.25), turn)
     if kind == operators.BOX:
