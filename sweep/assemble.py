@@ -4,6 +4,8 @@ from __future__ import annotations
 import dataclasses
 from typing import TYPE_CHECKING
 
+import jax
+
 from models.robot.design import RobotDesign
 from models.terrain.families import build_terrain
 from sweep.build import EpisodeSpec, Group, build_group
@@ -13,6 +15,13 @@ from sweep.study import Study
 
 if TYPE_CHECKING:
     from sweep.storage import Chunk
+
+
+def on_host():
+    """Build episodes with JAX on the CPU: their params are ~40 small arrays an episode,
+    and on a GPU host each would otherwise be its own transfer to the accelerator (the
+    bench's 4,096-episode build took 126 s on an H200 host)."""
+    return jax.default_device(jax.devices("cpu")[0])
 
 
 def episode_spec(study: Study, ep: Episode) -> tuple[EpisodeSpec, object]:
@@ -37,5 +46,6 @@ def build_chunk(study: Study, chunk: "Chunk", pad_to: int = 0) -> Group:
     has one shape (one compiled program). Padded rows are dropped by `rows`."""
     eps = list(chunk.episodes)
     eps += [eps[-1]] * max(0, pad_to - len(eps))
-    specs = [episode_spec(study, ep) for ep in eps]
-    return build_group([s for s, _ in specs], specs[0][1], study.duration, study.control_dt)
+    with on_host():
+        specs = [episode_spec(study, ep) for ep in eps]
+        return build_group([s for s, _ in specs], specs[0][1], study.duration, study.control_dt)

@@ -21,7 +21,7 @@ import time
 import jax
 import numpy as np
 
-from sweep.assemble import episode_spec
+from sweep.assemble import episode_spec, on_host
 from sweep.build import build_group
 from sweep.study import episodes, load_study
 
@@ -60,8 +60,9 @@ def bench_mjx(study, n: int) -> dict:
     from sweep.mjx_rollout import batch_rollout, readout, shard
 
     start = time.perf_counter()
-    specs, controller = _specs(study, n)
-    group = build_group(specs, controller, study.duration, study.control_dt)
+    with on_host():
+        specs, controller = _specs(study, n)
+        group = build_group(specs, controller, study.duration, study.control_dt)
     model, axes = stack_models([s.model for s in group.scenes])
     model, params = shard(model, axes, group.params)
     build_s = time.perf_counter() - start  # host side: n MjSpec compiles, stacking, transfer
@@ -103,8 +104,9 @@ def bench_physics(study, n: int, steps: int = 200) -> dict:
 
     from sweep.model_stack import stack_models
 
-    specs, controller = _specs(study, n)
-    group = build_group(specs, controller, study.duration, study.control_dt)
+    with on_host():
+        specs, controller = _specs(study, n)
+        group = build_group(specs, controller, study.duration, study.control_dt)
     model, axes = stack_models([s.model for s in group.scenes])
 
     def run(m):
