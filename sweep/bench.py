@@ -26,20 +26,22 @@ from sweep.build import build_group
 from sweep.study import episodes, load_study
 
 
-def _specs(study, n: int):
+def _group(study, n: int):
+    """n copies of the study's episodes (seeds 0..n-1), built as the runner builds a chunk:
+    with JAX on the CPU (assemble.on_host)."""
     base = episodes(study)
-    specs = []
-    for k in range(n):
-        spec, controller = episode_spec(study, base[k % len(base)])
-        specs.append(dataclasses.replace(spec, seed=k))
-    return specs, controller
+    with on_host():
+        specs = []
+        for k in range(n):
+            spec, controller = episode_spec(study, base[k % len(base)])
+            specs.append(dataclasses.replace(spec, seed=k))
+        return build_group(specs, controller, study.duration, study.control_dt)
 
 
 def bench_native(study, n: int, threads: int) -> dict:
     from sweep.native_batch import run_group
 
-    specs, controller = _specs(study, n)
-    group = build_group(specs, controller, study.duration, study.control_dt)
+    group = _group(study, n)
     # Compile the jitted controller tick first (one tick), so the timed run is the run alone.
     run_group(dataclasses.replace(group, program=dataclasses.replace(group.program, n_ticks=1)),
               nthread=threads)
@@ -60,12 +62,10 @@ def bench_mjx(study, n: int) -> dict:
     from sweep.mjx_rollout import batch_rollout, readout, shard
 
     start = time.perf_counter()
-    with on_host():
-        specs, controller = _specs(study, n)
-        group = build_group(specs, controller, study.duration, study.control_dt)
+    group = _group(study, n)
     model, axes = stack_models([s.model for s in group.scenes])
     model, params = shard(model, axes, group.params)
-    build_s = time.perf_counter() - start  # host side: n MjSpec compiles, stacking, transfer
+    build_s = time.perf_counter() - start  # host: build (a compile a scene), stack, place
     print(f"mjx {n}: models built and placed in {build_s:.1f} s", file=sys.stderr, flush=True)
     start = time.perf_counter()  # compile ahead of time, so the timed run is the run alone
     run = batch_rollout(group.program, group.substeps, axes).lower(model, params).compile()
@@ -104,9 +104,7 @@ def bench_physics(study, n: int, steps: int = 200) -> dict:
 
     from sweep.model_stack import stack_models
 
-    with on_host():
-        specs, controller = _specs(study, n)
-        group = build_group(specs, controller, study.duration, study.control_dt)
+    group = _group(study, n)
     model, axes = stack_models([s.model for s in group.scenes])
 
     def run(m):
