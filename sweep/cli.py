@@ -80,10 +80,14 @@ def _envelope(args: argparse.Namespace) -> int:
     if args.plan:
         from sweep.envelope import plan
 
-        table = plan(args.file, only)
+        table = plan(args.file, only, args.out)  # with --out: what is stored there too
         print(table.to_string(index=False))
         print(f"total: {int(table.coarse_episodes.sum() + table.refine_episodes_max.sum())} "
               f"episodes at most, {table.sim_s_max.sum() / 3600:.1f} h simulated at most")
+        if args.out:
+            print(f"stored in {args.out}: {int(table.stored_coarse.sum())} coarse and "
+                  f"{int(table.stored_refine.sum())} refine episodes; "
+                  f"{int(table.complete.sum())} of {len(table)} metrics complete")
         return 0
     out = args.out or os.path.join("results", "runs", os.path.splitext(os.path.basename(args.file))[0])
 
@@ -139,7 +143,8 @@ def main(argv: list[str] | None = None) -> int:
     env.add_argument("--chunk-size", type=int)
     env.add_argument("--only", help="comma-separated metric names: run just these")
     env.add_argument("--plan", action="store_true",
-                     help="print the episodes each metric needs at most, run nothing")
+                     help="print the episodes each metric needs at most (and, with --out, how many "
+                          "are stored there and which metrics are complete); run nothing")
     env.set_defaults(func=_envelope)
     rep = sub.add_parser("report", help="tables II/III and envelope plots from OUT/envelopes.csv")
     rep.add_argument("out")

@@ -309,11 +309,13 @@ def _envelope(metric: Metric, path: str, out_dir: str, run: RunFn) -> pd.DataFra
     return boundaries(pd.concat(frames, ignore_index=True), metric)
 
 
-def plan(path: str, only: list[str] | None = None) -> pd.DataFrame:
+def plan(path: str, only: list[str] | None = None, out_dir: str | None = None) -> pd.DataFrame:
     """What running an envelope file costs, before running it: per metric, the designs,
     the coarse pass's episodes and the most the refine passes can add (one bracket per
     design and level, the optimistic boundary only), and the simulated time that is
-    at most [s] (episodes end early on success or failure)."""
+    at most [s] (episodes end early on success or failure). With `out_dir`, also how far
+    a sweep into it has come: the coarse episodes stored, the refine episodes stored,
+    and whether every pass is in (read from the folders; nothing is run or created)."""
     from sweep.study import episodes
 
     rows = []
@@ -322,7 +324,8 @@ def plan(path: str, only: list[str] | None = None) -> pd.DataFrame:
             continue
         values = _grid(m.lo, m.hi, m.step) if m.step else None
         study = _study(m, values, path)
-        coarse = len(episodes(study))
+        planned = episodes(study)
+        coarse = len(planned)
         trials = study.trials
         designs = coarse // (trials * (len(values) if values else 1))
         refine, prev = 0, m.step
@@ -332,10 +335,34 @@ def plan(path: str, only: list[str] | None = None) -> pd.DataFrame:
                 fresh = [v for v in _grid(*ends, level) if min(abs(v - e) for e in ends) > 1e-9]
                 refine += designs * trials * len(fresh)
                 prev = level
-        rows.append({"metric": m.name, "designs": designs, "trials": trials,
-                     "coarse_episodes": coarse, "refine_episodes_max": refine,
-                     "sim_s_max": (coarse + refine) * study.duration})
+        row = {"metric": m.name, "designs": designs, "trials": trials,
+               "coarse_episodes": coarse, "refine_episodes_max": refine,
+               "sim_s_max": (coarse + refine) * study.duration}
+        if out_dir is not None:
+            row.update(_progress(m, path, out_dir, {ep.episode_id for ep in planned}))
+        rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _progress(metric: Metric, path: str, out_dir: str, coarse_ids: set[str]) -> dict:
+    """Stored episodes of one metric under out_dir: its coarse pass's (only those this
+    file plans) and its refine passes', and whether the metric is complete."""
+    base = os.path.join(out_dir, metric.name)
+    folders = sorted(f for f in os.listdir(base)
+                     if os.path.isfile(os.path.join(base, f, MANIFEST))) \
+        if os.path.isdir(base) else []
+    ids = {f: set(load_results(os.path.join(base, f), columns=["episode_id"])["episode_id"])
+           for f in folders}
+    stored_coarse = len(ids.pop("coarse", set()) & coarse_ids)
+    complete = False
+    if stored_coarse == len(coarse_ids):
+        try:
+            _envelope(metric, path, out_dir, _stored_only)
+            complete = True
+        except _Incomplete:
+            pass
+    return {"stored_coarse": stored_coarse,
+            "stored_refine": sum(len(v) for v in ids.values()), "complete": complete}
 
 
 def _tested(df: pd.DataFrame, metric: Metric, keys: list[str], part: pd.DataFrame) -> set[float]:

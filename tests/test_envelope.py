@@ -214,6 +214,20 @@ def _fake_run(study, folder):
     store.write_chunk("all", pd.DataFrame(rows))
 
 
+def _keep_part(folder, part):
+    """Store only part(rows) of a pass folder, as a sweep stopped part way leaves it."""
+    from sweep.storage import open_store
+
+    rows = load_results(folder)
+    header = json.loads(open(os.path.join(folder, "manifest.jsonl")).readline())
+    shutil.rmtree(folder)
+
+    class Spec:  # what open_store reads of a study
+        study_hash, name, seed, spec_dict = header["study_hash"], header["study_name"], 0, {}
+
+    open_store(folder, Spec, "fake", "none", 10_000).write_chunk("part", part(rows))
+
+
 def test_envelope_only_keeps_the_other_metrics_rows(tmp_path):
     from sweep.envelope import run_envelopes
 
@@ -232,20 +246,12 @@ def test_envelope_only_keeps_the_other_metrics_rows(tmp_path):
 @pytest.mark.parametrize("cut", ["coarse", "fine0"])
 def test_envelope_only_leaves_out_a_metric_stopped_part_way(tmp_path, cut):
     from sweep.envelope import run_envelopes
-    from sweep.storage import open_store
 
     out = str(tmp_path / "t2")
     full = run_envelopes("studies/table2.toml", out, _fake_run)
     # the trench metric as a sweep stopped part way leaves it: one pass holds half its rows
     folder = os.path.join(out, "max_trench_width", cut)
-    rows = load_results(folder)
-    header = json.loads(open(os.path.join(folder, "manifest.jsonl")).readline())
-    shutil.rmtree(folder)
-
-    class Spec:  # what open_store reads of a study
-        study_hash, name, seed, spec_dict = header["study_hash"], header["study_name"], 0, {}
-
-    open_store(folder, Spec, "fake", "none", 10_000).write_chunk("half", rows[: len(rows) // 2])
+    _keep_part(folder, lambda rows: rows[: len(rows) // 2])
     again = run_envelopes("studies/table2.toml", out, _fake_run, only=["propulsion_speed"])
     assert "max_trench_width" not in set(again["metric"])
     assert set(again["metric"]) == set(full["metric"]) - {"max_trench_width"}
@@ -301,6 +307,24 @@ def test_envelope_plan_runs_nothing(tmp_path, capsys):
     assert main(["envelope", "studies/design_space.toml", "--out", str(out), "--plan"]) == 0
     text = capsys.readouterr().out
     assert "56000 episodes at most" in text and not out.exists()
+
+
+def test_envelope_plan_with_out_counts_what_is_stored(tmp_path):
+    from sweep.envelope import plan, run_envelopes
+
+    path = tmp_path / "t.toml"
+    path.write_text(TRENCH.format(refine=""))
+    out = tmp_path / "out"
+    none = plan(str(path), out_dir=str(out)).iloc[0]
+    assert (none["stored_coarse"], none["stored_refine"], none["complete"]) == (0, 0, False)
+    assert not out.exists()  # planning creates nothing
+    run_envelopes(str(path), str(out), _fake_run)  # coarse 0.3-0.8 (6), fine0 0.41-0.49 (9)
+    done = plan(str(path), out_dir=str(out)).iloc[0]
+    assert (done["stored_coarse"], done["stored_refine"], done["complete"]) == (6, 9, True)
+    # a refine pass stopped part way: everything but one row of fine0 is stored
+    _keep_part(out / "max_trench_width" / "fine0", lambda rows: rows[1:])
+    part = plan(str(path), out_dir=str(out)).iloc[0]
+    assert (part["stored_coarse"], part["stored_refine"], part["complete"]) == (6, 8, False)
 
 
 def test_refine_steps_must_fall_to_the_resolution(tmp_path):
