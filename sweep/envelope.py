@@ -269,11 +269,16 @@ def _stored_only(study: Study, folder: str) -> None:
     """A `run` that runs nothing: it checks that the folder holds every episode of study."""
     from sweep.study import episodes
 
-    stored = load_results(folder, columns=["episode_id"]) \
-        if os.path.isfile(os.path.join(folder, MANIFEST)) else pd.DataFrame()
-    want = {ep.episode_id for ep in episodes(study)}
-    if not len(stored) or not want <= set(stored["episode_id"]):
+    stored = _stored_ids(folder)
+    if not stored or not {ep.episode_id for ep in episodes(study)} <= stored:
         raise _Incomplete(folder)
+
+
+def _stored_ids(folder: str) -> set[str]:
+    """The episode ids stored in a pass folder (none if it holds no sweep)."""
+    if not os.path.isfile(os.path.join(folder, MANIFEST)):
+        return set()
+    return set(load_results(folder, columns=["episode_id"])["episode_id"])
 
 
 def _envelope(metric: Metric, path: str, out_dir: str, run: RunFn) -> pd.DataFrame:
@@ -348,11 +353,8 @@ def _progress(metric: Metric, path: str, out_dir: str, coarse_ids: set[str]) -> 
     """Stored episodes of one metric under out_dir: its coarse pass's (only those this
     file plans) and its refine passes', and whether the metric is complete."""
     base = os.path.join(out_dir, metric.name)
-    folders = sorted(f for f in os.listdir(base)
-                     if os.path.isfile(os.path.join(base, f, MANIFEST))) \
-        if os.path.isdir(base) else []
-    ids = {f: set(load_results(os.path.join(base, f), columns=["episode_id"])["episode_id"])
-           for f in folders}
+    ids = {f: _stored_ids(os.path.join(base, f))
+           for f in (sorted(os.listdir(base)) if os.path.isdir(base) else [])}
     stored_coarse = len(ids.pop("coarse", set()) & coarse_ids)
     complete = False
     if stored_coarse == len(coarse_ids):
