@@ -9,6 +9,10 @@ resume say so, and a replay explain a mismatch.
 What is hashed is each file's meaning, not its bytes: Python as its syntax tree without
 docstrings, MJCF without XML comments, TOML as parsed. So a comment, a docstring or a line
 break does not flag a resume; any change to a statement, a literal or an attribute does.
+The tree is written out here, in the form Python 3.11's `ast.dump` gives, not by the
+running Python's `ast.dump`: that form changes between versions (3.12 adds `type_params=[]`
+to every function, 3.13 drops empty fields), so the device host's Python 3.12 had given
+the same code another fingerprint.
 """
 from __future__ import annotations
 
@@ -51,13 +55,37 @@ def _without_docstrings(tree: ast.AST) -> ast.AST:
     return tree
 
 
-def _meaning(path: Path) -> bytes:
+# Python 3.12 gave these a last field, `type_params`, which its ast.dump writes even empty
+TYPE_PARAMS = (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)
+
+
+def dump_tree(node, as_312: bool = False) -> str:
+    """`ast.dump(node)` as Python 3.11 writes it, on any Python; `as_312`: as Python 3.12
+    writes it (what the device host's fingerprint hashed before this function)."""
+    if isinstance(node, list):
+        return "[" + ", ".join(dump_tree(x, as_312) for x in node) + "]"
+    if not isinstance(node, ast.AST):
+        return repr(node)
+    fields = []
+    for name in node._fields:
+        value = getattr(node, name, None)
+        if name == "type_params" and not value:
+            continue
+        if value is None and getattr(type(node), name, ...) is None:
+            continue  # an optional field left out, as 3.11 leaves it out
+        fields.append(f"{name}={dump_tree(value, as_312)}")
+    if as_312 and isinstance(node, TYPE_PARAMS) and not getattr(node, "type_params", None):
+        fields.append("type_params=[]")
+    return f"{type(node).__name__}({', '.join(fields)})"
+
+
+def _meaning(path: Path, as_312: bool = False) -> bytes:
     """What of a file can change an outcome; a file that does not parse counts by its bytes
     (it fails the run anyway)."""
     data = path.read_bytes()
     try:
         if path.suffix == ".py":
-            return ast.dump(_without_docstrings(ast.parse(data))).encode()
+            return dump_tree(_without_docstrings(ast.parse(data)), as_312).encode()
         if path.suffix == ".xml":
             return ET.canonicalize(data.decode(), with_comments=False).encode()
         if path.suffix == ".toml":
@@ -85,7 +113,14 @@ def byte_fingerprint(root: Path = ROOT) -> str:
     return _digest(root, Path.read_bytes)
 
 
+def legacy_fingerprints(root: Path = ROOT) -> set[str]:
+    """What earlier fingerprinting wrote for this code: over the bytes, and over Python
+    3.12's `ast.dump` (the device host's, before `dump_tree`)."""
+    return {byte_fingerprint(root),
+            _digest(root, lambda path: _meaning(path, as_312=True))}
+
+
 def same_code(stored: str | None, now: str, root: Path = ROOT) -> bool:
-    """Whether a stored fingerprint is this code's (`now`, its code_fingerprint), or this
-    code's byte fingerprint, as folders stored before hashing meaning carry."""
-    return stored is not None and (stored == now or stored == byte_fingerprint(root))
+    """Whether a stored fingerprint is this code's (`now`, its code_fingerprint), or what
+    earlier fingerprinting wrote for this code (`legacy_fingerprints`)."""
+    return stored is not None and (stored == now or stored in legacy_fingerprints(root))

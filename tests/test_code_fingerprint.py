@@ -1,7 +1,11 @@
 """The manifest's code fingerprint (sweep/fingerprint.py) and what a resume does with it."""
 from __future__ import annotations
 
+import ast
 import json
+import sys
+
+import pytest
 
 from sweep import fingerprint, storage
 from sweep.fingerprint import code_fingerprint
@@ -58,7 +62,42 @@ def test_comments_docstrings_and_layout_leave_the_fingerprint_alone(tmp_path):
     assert _edited(tmp_path, "sweep/native.py", "b = 2", "b = 2\n'x'") != base
 
 
-def test_a_folder_stored_under_the_byte_fingerprint_resumes_unflagged(tmp_path):
+# one snippet with a class, a def, optional fields left out, a None in a list, an f-string
+SNIPPET = ("class A(B, k=1):\n    def f(self, x: int = None) -> None:\n"
+           "        return {'a': x, **y}[0] if x else f'{x!r:>3}'\n")
+_BODY = ("Return(value=IfExp(test=Name(id='x', ctx=Load()), body=Subscript(value=Dict("
+         "keys=[Constant(value='a'), None], values=[Name(id='x', ctx=Load()), Name(id='y', "
+         "ctx=Load())]), slice=Constant(value=0), ctx=Load()), orelse=JoinedStr(values=["
+         "FormattedValue(value=Name(id='x', ctx=Load()), conversion=114, format_spec="
+         "JoinedStr(values=[Constant(value='>3')]))])))")
+_ARGS = ("arguments(posonlyargs=[], args=[arg(arg='self'), arg(arg='x', annotation=Name("
+         "id='int', ctx=Load()))], kwonlyargs=[], kw_defaults=[], defaults=[Constant(value=None)])")
+
+
+def _module(type_params):
+    return (f"Module(body=[ClassDef(name='A', bases=[Name(id='B', ctx=Load())], keywords=["
+            f"keyword(arg='k', value=Constant(value=1))], body=[FunctionDef(name='f', "
+            f"args={_ARGS}, body=[{_BODY}], decorator_list=[], returns=Constant(value=None)"
+            f"{type_params})], decorator_list=[]{type_params})], type_ignores=[])")
+
+
+def test_the_tree_is_written_as_python_3_11_dumps_it_on_any_python():
+    # the expected strings are ast.dump(ast.parse(SNIPPET)) from Python 3.11.7 and 3.12.1;
+    # 3.12's adds type_params=[], and 3.13's ast.dump drops empty fields: without
+    # dump_tree the device host's Python 3.12 gave this code another fingerprint
+    tree = ast.parse(SNIPPET)
+    assert fingerprint.dump_tree(tree) == _module("")
+    assert fingerprint.dump_tree(tree, as_312=True) == _module(", type_params=[]")
+    if sys.version_info[:2] in {(3, 11), (3, 12)}:  # and the running Python agrees
+        as_312 = sys.version_info[:2] == (3, 12)
+        for path in fingerprint.source_files():
+            if path.suffix == ".py":
+                tree = ast.parse(path.read_bytes())
+                assert fingerprint.dump_tree(tree, as_312) == ast.dump(tree), path
+
+
+@pytest.mark.parametrize("legacy", ["bytes", "python 3.12"])
+def test_a_folder_stored_under_a_legacy_fingerprint_resumes_unflagged(tmp_path, legacy):
     s, out = study(), tmp_path / "out"
     chunks = plan_chunks(episodes(s), 3)
     store = open_store(out, s, "native", "cpu", 3)
@@ -66,7 +105,10 @@ def test_a_folder_stored_under_the_byte_fingerprint_resumes_unflagged(tmp_path):
     lines = (out / "manifest.jsonl").read_text().splitlines()
     header = json.loads(lines[0])
     assert header["code"] == code_fingerprint() != fingerprint.byte_fingerprint()
-    header["code"] = fingerprint.byte_fingerprint()  # as the bytes-hashing code wrote it
+    header["code"] = (fingerprint.byte_fingerprint() if legacy == "bytes"  # as it once was
+                      else fingerprint._digest(fingerprint.ROOT,
+                                               lambda p: fingerprint._meaning(p, as_312=True)))
+    assert header["code"] in fingerprint.legacy_fingerprints()
     (out / "manifest.jsonl").write_text("\n".join([json.dumps(header)] + lines[1:]) + "\n")
     assert open_store(out, s, "native", "cpu", 3, resume=True).code_changed is None
     header["code"] = "0" * 16
