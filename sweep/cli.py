@@ -75,12 +75,12 @@ def _envelope(args: argparse.Namespace) -> int:
     from sweep.envelope import load_envelopes, run_envelopes
     from sweep.runner import run_study
 
-    load_envelopes(args.file)  # every metric's study is validated before anything runs
+    _, metrics = load_envelopes(args.file)  # validates every metric's study before any run
     only = args.only.split(",") if args.only else None
     if args.plan:
         from sweep.envelope import plan
 
-        table = plan(args.file, only, args.out)  # with --out: what is stored there too
+        table = plan(args.file, only, args.out, metrics)  # with --out: what is stored there too
         print(table.to_string(index=False))
         print(f"total: {int(table.coarse_episodes.sum() + table.refine_episodes_max.sum())} "
               f"episodes at most, {table.sim_s_max.sum() / 3600:.1f} h simulated at most")
@@ -96,7 +96,7 @@ def _envelope(args: argparse.Namespace) -> int:
         print(f"{study.name}: {r['episodes']} episodes ({r['ran']} run now, "
               f"{r['wall_s']:.0f} s): {r['outcomes']}", file=sys.stderr)
 
-    table = run_envelopes(args.file, out, run, only=only)
+    table = run_envelopes(args.file, out, run, only=only, metrics=metrics)
     cols = [c for c in table.columns if c.startswith("design.")] + ["metric", "value", "unit"]
     print(table[cols].to_string(index=False))
     return 0

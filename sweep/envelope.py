@@ -229,13 +229,14 @@ def boundaries(df: pd.DataFrame, metric: Metric) -> pd.DataFrame:
 RunFn = Callable[[Study, str], None]
 
 
-def run_envelopes(path: str, out_dir: str, run: RunFn,
-                  only: list[str] | None = None) -> pd.DataFrame:
+def run_envelopes(path: str, out_dir: str, run: RunFn, only: list[str] | None = None,
+                  metrics: list[Metric] | None = None) -> pd.DataFrame:
     """Run every metric of an envelope file (or those named in `only`; coarse, then fine
     passes) into out_dir and write out_dir/envelopes.csv, which also keeps the boundaries
     of the file's other metrics whose every pass is stored there (a metric stopped part
-    way has none). `run(study, folder)` runs one study (resumably)."""
-    _, metrics = load_envelopes(path)
+    way has none). `run(study, folder)` runs one study (resumably). `metrics`: the
+    file's, when the caller has loaded it already."""
+    metrics = metrics if metrics is not None else load_envelopes(path)[1]
     all_metrics = list(metrics)
     if only:
         unknown = sorted(set(only) - {m.name for m in metrics})
@@ -314,17 +315,19 @@ def _envelope(metric: Metric, path: str, out_dir: str, run: RunFn) -> pd.DataFra
     return boundaries(pd.concat(frames, ignore_index=True), metric)
 
 
-def plan(path: str, only: list[str] | None = None, out_dir: str | None = None) -> pd.DataFrame:
+def plan(path: str, only: list[str] | None = None, out_dir: str | None = None,
+         metrics: list[Metric] | None = None) -> pd.DataFrame:
     """What running an envelope file costs, before running it: per metric, the designs,
     the coarse pass's episodes and the most the refine passes can add (one bracket per
     design and level, the optimistic boundary only), and the simulated time that is
     at most [s] (episodes end early on success or failure). With `out_dir`, also how far
     a sweep into it has come: the coarse episodes stored, the refine episodes stored,
-    and whether every pass is in (read from the folders; nothing is run or created)."""
+    and whether every pass is in (read from the folders; nothing is run or created).
+    `metrics`: the file's, when the caller has loaded it already."""
     from sweep.study import episodes
 
     rows = []
-    for m in load_envelopes(path)[1]:
+    for m in metrics if metrics is not None else load_envelopes(path)[1]:
         if only and m.name not in only:
             continue
         values = _grid(m.lo, m.hi, m.step) if m.step else None
