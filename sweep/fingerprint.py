@@ -57,6 +57,7 @@ def _without_docstrings(tree: ast.AST) -> ast.AST:
 
 # Python 3.12 gave these a last field, `type_params`, which its ast.dump writes even empty
 TYPE_PARAMS = (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)
+_MISSING = object()  # a field a hand-built node lacks: ast.dump leaves it out
 
 
 def dump_tree(node, as_312: bool = False) -> str:
@@ -68,8 +69,8 @@ def dump_tree(node, as_312: bool = False) -> str:
         return repr(node)
     fields = []
     for name in node._fields:
-        value = getattr(node, name, None)
-        if name == "type_params" and not value:
+        value = getattr(node, name, _MISSING)
+        if value is _MISSING or (name == "type_params" and not value):
             continue
         if value is None and getattr(type(node), name, ...) is None:
             continue  # an optional field left out, as 3.11 leaves it out
