@@ -98,8 +98,11 @@ def bench_mjx(study, n: int) -> dict:
             "outcome": np.asarray(metrics.outcome).tolist(), "device": jax.devices()[0].device_kind}
 
 
-def bench_physics(study, n: int, steps: int = 200) -> dict:
-    """Physics alone: `steps` vmapped mjx.step calls in a fori_loop, compile timed apart."""
+def bench_physics(study, n: int, steps: int = 200, settle: int = 0) -> dict:
+    """Physics alone: `steps` vmapped mjx.step calls in a fori_loop, compile timed apart.
+    With `settle`, they start after that many steps (zero controls) from the episode's
+    initial state, so the robot rests on the terrain and its contacts are in the solve:
+    from the initial state none is active and the solver does no iteration (NOTES.md)."""
     from mujoco import mjx
 
     from sweep.model_stack import stack_models
@@ -107,22 +110,30 @@ def bench_physics(study, n: int, steps: int = 200) -> dict:
     group = _group(study, n)
     model, axes = stack_models([s.model for s in group.scenes])
 
-    def run(m):
-        d = mjx.make_data(m)
-        return jax.lax.fori_loop(0, steps, lambda _, x: mjx.step(m, x), d).qpos
+    def start(m):
+        d = mjx.forward(m, mjx.make_data(m))
+        return jax.lax.fori_loop(0, settle, lambda _, x: mjx.step(m, x), d)
 
-    fn = jax.jit(jax.vmap(run, in_axes=(axes,), axis_size=n))
-    start = time.perf_counter()
-    compiled = fn.lower(model).compile()
-    compile_s = time.perf_counter() - start
-    jax.block_until_ready(compiled(model))
-    start = time.perf_counter()
-    jax.block_until_ready(compiled(model))
-    wall = time.perf_counter() - start
+    def run(m, d):
+        d = jax.lax.fori_loop(0, steps, lambda _, x: mjx.step(m, x), d)
+        return d.qpos, d._impl.solver_niter
+
+    d0 = jax.block_until_ready(jax.jit(jax.vmap(start, in_axes=(axes,), axis_size=n))(model))
+    fn = jax.jit(jax.vmap(run, in_axes=(axes, 0), axis_size=n))
+    start_s = time.perf_counter()
+    compiled = fn.lower(model, d0).compile()
+    compile_s = time.perf_counter() - start_s
+    jax.block_until_ready(compiled(model, d0))
+    start_s = time.perf_counter()
+    _, niter = jax.block_until_ready(compiled(model, d0))
+    wall = time.perf_counter() - start_s
+    niter = np.asarray(niter)  # of the last step, per episode
     ncon = mjx.make_data(mjx.put_model(group.scenes[0].model))._impl.contact.dist.shape[0]
-    return {"backend": "mjx-physics", "batch": n, "steps": steps, "compile_s": compile_s,
-            "wall_s": wall, "steps_per_s": n * steps / wall, "step_ms": 1e3 * wall / steps,
-            "contacts": ncon, "episodes_per_s": float("nan"), "outcome": []}
+    return {"backend": "mjx-physics", "batch": n, "steps": steps, "settle": settle,
+            "compile_s": compile_s, "wall_s": wall, "steps_per_s": n * steps / wall,
+            "step_ms": 1e3 * wall / steps, "contacts": ncon,
+            "solver_niter_mean": float(niter.mean()), "solver_niter_max": int(niter.max()),
+            "episodes_per_s": float("nan"), "outcome": []}
 
 
 def table(rows: list[dict]) -> str:
@@ -136,7 +147,9 @@ def table(rows: list[dict]) -> str:
         if r["backend"] == "mjx-physics":
             lines.append(f"{r['backend']:8} {r['batch']:>6} {'':>9} {r['steps_per_s']:>11.0f} "
                          f"{r['compile_s']:>9.1f}   ({r['step_ms']:.2f} ms a step, "
-                         f"{r['contacts']} contact slots)")
+                         f"{r['contacts']} contact slots, {r['settle']} steps settled, "
+                         f"solver iterations {r['solver_niter_mean']:.1f} mean, "
+                         f"{r['solver_niter_max']} max)")
             continue
         agree = "" if ref is None else \
             f"{100 * np.mean(np.array(r['outcome'][:len(ref)]) == np.array(ref[:len(r['outcome'])])):.0f}"
@@ -159,6 +172,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json", help="append each row as a JSON line to this file")
     p.add_argument("--physics-batches", default="", help="time bare mjx.step at these batches")
     p.add_argument("--physics-steps", type=int, default=200, help="steps of the bare-step timing")
+    p.add_argument("--physics-settle", type=int, default=0,
+                   help="untimed steps before the bare-step timing (contacts then active)")
     p.add_argument("--duration", type=float, help="override the study's episode duration [s]")
     p.add_argument("--iterations", type=int, help="override the solver (and line search) iterations")
     args = p.parse_args(argv)
@@ -178,7 +193,7 @@ def main(argv: list[str] | None = None) -> int:
                 f.write(json.dumps(row) + "\n")
 
     for n in [int(x) for x in args.physics_batches.split(",") if x and int(x) > 0]:
-        emit(bench_physics(study, n, args.physics_steps))
+        emit(bench_physics(study, n, args.physics_steps, args.physics_settle))
     if args.native_batch:
         emit(bench_native(study, args.native_batch, args.threads))
     for n in [int(x) for x in args.mjx_batches.split(",") if x and int(x) > 0]:
