@@ -114,11 +114,16 @@ def byte_fingerprint(root: Path = ROOT) -> str:
     return _digest(root, Path.read_bytes)
 
 
+def python312_fingerprint(root: Path = ROOT) -> str:
+    """The fingerprint Python 3.12 (the device host's) gave before `dump_tree`: over its
+    `ast.dump`."""
+    return _digest(root, lambda path: _meaning(path, as_312=True))
+
+
 def legacy_fingerprints(root: Path = ROOT) -> set[str]:
-    """What earlier fingerprinting wrote for this code: over the bytes, and over Python
-    3.12's `ast.dump` (the device host's, before `dump_tree`)."""
-    return {byte_fingerprint(root),
-            _digest(root, lambda path: _meaning(path, as_312=True))}
+    """What earlier fingerprinting wrote for this code: over the bytes, and under Python
+    3.12's `ast.dump`."""
+    return {byte_fingerprint(root), python312_fingerprint(root)}
 
 
 def same_code(stored: str | None, now: str, root: Path = ROOT) -> bool:

@@ -106,8 +106,7 @@ def test_a_folder_stored_under_a_legacy_fingerprint_resumes_unflagged(tmp_path, 
     header = json.loads(lines[0])
     assert header["code"] == code_fingerprint() != fingerprint.byte_fingerprint()
     header["code"] = (fingerprint.byte_fingerprint() if legacy == "bytes"  # as it once was
-                      else fingerprint._digest(fingerprint.ROOT,
-                                               lambda p: fingerprint._meaning(p, as_312=True)))
+                      else fingerprint.python312_fingerprint())
     assert header["code"] in fingerprint.legacy_fingerprints()
     (out / "manifest.jsonl").write_text("\n".join([json.dumps(header)] + lines[1:]) + "\n")
     assert open_store(out, s, "native", "cpu", 3, resume=True).code_changed is None
