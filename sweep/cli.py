@@ -78,7 +78,7 @@ def _envelope(args: argparse.Namespace) -> int:
     _, metrics = load_envelopes(args.file)  # validates every metric's study before any run
     only = args.only.split(",") if args.only else None
     if args.plan:
-        from sweep.envelope import plan
+        from sweep.envelope_plan import plan
 
         table = plan(args.file, only, args.out, metrics)  # with --out: what is stored there too
         print(table.to_string(index=False))

@@ -11,8 +11,8 @@ its success-rate curve over the randomised trials (rate >= `min_rate` counts as 
 """
 from __future__ import annotations
 
-import dataclasses
 import ast
+import dataclasses
 import json
 import math
 import os
@@ -114,19 +114,19 @@ def load_envelopes(path: str | os.PathLike) -> tuple[str, list[Metric]]:
                        f"to the resolution {res:g}, got {list(refine)}")
         metric = Metric(m["name"], m.get("parameter", ""), lo, hi, step, res,
                         float(m.get("min_rate", 0.5)), tables, refine)
-        _study(metric, _grid(lo, hi, step) if step else None, file)  # validate before running
+        metric_study(metric, grid(lo, hi, step) if step else None, file)  # validate before running
         metrics.append(metric)
     if not metrics:
         raise StudyError(file, "metric", None, "an envelope file needs at least one [[metric]]")
     return name, metrics
 
 
-def _grid(lo: float, hi: float, step: float) -> list[float]:
+def grid(lo: float, hi: float, step: float) -> list[float]:
     n = int(math.floor((hi - lo) / step + 1e-9))
     return [round(lo + i * step, 6) for i in range(n + 1)]
 
 
-def _study(metric: Metric, values: list[float] | None, file: str,
+def metric_study(metric: Metric, values: list[float] | None, file: str,
            designs: list[dict] | None = None, tag: str = "coarse") -> Study:
     tables = {t: dict(v) for t, v in metric.tables.items()}
     tables["study"]["name"] = f"{tables['study']['name']}-{tag}"
@@ -251,42 +251,42 @@ def run_envelopes(path: str, out_dir: str, run: RunFn, only: list[str] | None = 
         # replayed against the stored runs, with nothing run.
         if m not in metrics:
             try:
-                results[m.name] = _envelope(m, path, out_dir, _stored_only)
-            except _Incomplete:
+                results[m.name] = metric_passes(m, path, out_dir, stored_only)
+            except Incomplete:
                 pass
     for metric in metrics:
-        results[metric.name] = _envelope(metric, path, out_dir, run)
+        results[metric.name] = metric_passes(metric, path, out_dir, run)
     table = pd.concat([results[m.name] for m in all_metrics if m.name in results],
                       ignore_index=True)
     table.to_csv(os.path.join(out_dir, "envelopes.csv"), index=False)
     return table
 
 
-class _Incomplete(Exception):
+class Incomplete(Exception):
     """A pass of a metric is not (wholly) stored."""
 
 
-def _stored_only(study: Study, folder: str) -> None:
+def stored_only(study: Study, folder: str) -> None:
     """A `run` that runs nothing: it checks that the folder holds every episode of study."""
     from sweep.study import episodes
 
-    stored = _stored_ids(folder)
+    stored = stored_ids(folder)
     if not stored or not {ep.episode_id for ep in episodes(study)} <= stored:
-        raise _Incomplete(folder)
+        raise Incomplete(folder)
 
 
-def _stored_ids(folder: str) -> set[str]:
+def stored_ids(folder: str) -> set[str]:
     """The episode ids stored in a pass folder (none if it holds no sweep)."""
     if not os.path.isfile(os.path.join(folder, MANIFEST)):
         return set()
     return set(load_results(folder, columns=["episode_id"])["episode_id"])
 
 
-def _envelope(metric: Metric, path: str, out_dir: str, run: RunFn) -> pd.DataFrame:
+def metric_passes(metric: Metric, path: str, out_dir: str, run: RunFn) -> pd.DataFrame:
     """One metric's boundaries: the coarse pass, then the refine passes it calls for."""
     base = os.path.join(out_dir, metric.name)
-    values = _grid(metric.lo, metric.hi, metric.step) if metric.step else None
-    run(_study(metric, values, path), os.path.join(base, "coarse"))
+    values = grid(metric.lo, metric.hi, metric.step) if metric.step else None
+    run(metric_study(metric, values, path), os.path.join(base, "coarse"))
     frames = [load_results(os.path.join(base, "coarse"))]
     if metric.kind in ("max", "min") and metric.resolution < metric.step:
         keys = _design_keys(frames[0], metric)
@@ -315,61 +315,6 @@ def _envelope(metric: Metric, path: str, out_dir: str, run: RunFn) -> pd.DataFra
     return boundaries(pd.concat(frames, ignore_index=True), metric)
 
 
-def plan(path: str, only: list[str] | None = None, out_dir: str | None = None,
-         metrics: list[Metric] | None = None) -> pd.DataFrame:
-    """What running an envelope file costs, before running it: per metric, the designs,
-    the coarse pass's episodes and the most the refine passes can add (one bracket per
-    design and level, the optimistic boundary only), and the simulated time that is
-    at most [s] (episodes end early on success or failure). With `out_dir`, also how far
-    a sweep into it has come: the coarse episodes stored, the refine episodes stored,
-    and whether every pass is in (read from the folders; nothing is run or created).
-    `metrics`: the file's, when the caller has loaded it already."""
-    from sweep.study import episodes
-
-    rows = []
-    for m in metrics if metrics is not None else load_envelopes(path)[1]:
-        if only and m.name not in only:
-            continue
-        values = _grid(m.lo, m.hi, m.step) if m.step else None
-        study = _study(m, values, path)
-        planned = episodes(study)
-        coarse = len(planned)
-        trials = study.trials
-        designs = coarse // (trials * (len(values) if values else 1))
-        refine, prev = 0, m.step
-        if m.kind in ("max", "min") and m.resolution < m.step:
-            for level in m.levels:  # _refine's grid over a bracket prev wide, less its
-                ends = (0.0, prev)  # ends: the boundary and the far end were already run
-                fresh = [v for v in _grid(*ends, level) if min(abs(v - e) for e in ends) > 1e-9]
-                refine += designs * trials * len(fresh)
-                prev = level
-        row = {"metric": m.name, "designs": designs, "trials": trials,
-               "coarse_episodes": coarse, "refine_episodes_max": refine,
-               "sim_s_max": (coarse + refine) * study.duration}
-        if out_dir is not None:
-            row.update(_progress(m, path, out_dir, {ep.episode_id for ep in planned}))
-        rows.append(row)
-    return pd.DataFrame(rows)
-
-
-def _progress(metric: Metric, path: str, out_dir: str, coarse_ids: set[str]) -> dict:
-    """Stored episodes of one metric under out_dir: its coarse pass's (only those this
-    file plans) and its refine passes', and whether the metric is complete."""
-    base = os.path.join(out_dir, metric.name)
-    ids = {f: _stored_ids(os.path.join(base, f))
-           for f in (sorted(os.listdir(base)) if os.path.isdir(base) else [])}
-    stored_coarse = len(ids.pop("coarse", set()) & coarse_ids)
-    complete = False
-    if stored_coarse == len(coarse_ids):
-        try:
-            _envelope(metric, path, out_dir, _stored_only)
-            complete = True
-        except _Incomplete:
-            pass
-    return {"stored_coarse": stored_coarse,
-            "stored_refine": sum(len(v) for v in ids.values()), "complete": complete}
-
-
 def _tested(df: pd.DataFrame, metric: Metric, keys: list[str], part: pd.DataFrame) -> set[float]:
     """The swept values already run for every design of `part` (a group of boundaries)."""
     v = _param_values(df, metric).round(6)
@@ -389,7 +334,7 @@ def _refine(metric: Metric, path: str, base: str, values: set[float], keys: list
     leaving out those already run (`values`)."""
     edge = b + width if metric.kind == "max" else b - width
     lo, hi = sorted((b, edge))
-    fine = [v for v in _grid(lo, hi, step) if metric.lo <= v <= metric.hi
+    fine = [v for v in grid(lo, hi, step) if metric.lo <= v <= metric.hi
             and not any(abs(v - c) < 1e-9 for c in values)]
     if not fine:
         return []
@@ -397,7 +342,7 @@ def _refine(metric: Metric, path: str, base: str, values: set[float], keys: list
     if any(k_ not in _SI_DESIGN for d in designs for k_ in d):
         raise ValueError(f"{metric.name}: fine passes need SI design keys ({sorted(_SI_DESIGN)})")
     folder = os.path.join(base, tag)
-    run(_study(metric, fine, path, designs if keys else None, tag=tag), folder)
+    run(metric_study(metric, fine, path, designs if keys else None, tag=tag), folder)
     return [load_results(folder)]
 
 

@@ -292,7 +292,7 @@ def test_refine_levels_narrow_the_bracket_with_fewer_episodes(tmp_path):
     # coarse 0.3-0.8 (6), then 0.41-0.49 (9) | 0.45 (1), then 0.41-0.44 (4)
     assert counts == {"one": 15, "two": 11}
     # the plan's bound is met exactly here: one design, one bracket per level
-    from sweep.envelope import plan
+    from sweep.envelope_plan import plan
 
     for name, n in counts.items():
         p = plan(str(tmp_path / f"{name}.toml")).iloc[0]
@@ -310,7 +310,8 @@ def test_envelope_plan_runs_nothing(tmp_path, capsys):
 
 
 def test_envelope_plan_with_out_counts_what_is_stored(tmp_path):
-    from sweep.envelope import plan, run_envelopes
+    from sweep.envelope import run_envelopes
+    from sweep.envelope_plan import plan
 
     path = tmp_path / "t.toml"
     path.write_text(TRENCH.format(refine=""))
