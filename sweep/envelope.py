@@ -175,23 +175,25 @@ def _param_values(df: pd.DataFrame, metric: Metric) -> pd.Series:
 _FLOORED = {"max_stair_rise"}
 
 
-def _floor(part: pd.DataFrame, metric: Metric) -> float:
+def _floor(link_length: float | None, metric: Metric) -> float:
+    """The floor of a _FLOORED metric for a design of this link length (None: the default)."""
     if metric.name not in _FLOORED:
         return -math.inf
-    if "design.link_length" in part:
-        return 2.0 * float(part["design.link_length"].iloc[0])
+    if link_length is not None:
+        return 2.0 * float(link_length)
     from models.robot.design import RobotDesign
 
     return RobotDesign().module_length
 
 
-def _contiguous(rates: pd.Series, metric: Metric, floor: float = -math.inf) -> float:
+def _contiguous(rates: list[tuple[float, float]], metric: Metric,
+                floor: float = -math.inf) -> float:
     """The boundary with every easier value tested also at >= min_rate: where success
     rates are not monotone (one lucky climb above a failed height) this is the
     conservative reading, `value` the optimistic one. Failures below `floor` do not
     end the run (_FLOORED)."""
     value = math.nan
-    for v, r in (rates.items() if metric.kind == "max" else reversed(list(rates.items()))):
+    for v, r in (rates if metric.kind == "max" else reversed(rates)):  # (value, rate), rising
         if r < metric.min_rate:
             if v < floor - 1e-9 and math.isnan(value):
                 continue
@@ -204,25 +206,37 @@ def boundaries(df: pd.DataFrame, metric: Metric) -> pd.DataFrame:
     """One row per design: the boundary value, and the success-rate curve behind it."""
     keys = _design_keys(df, metric)
     frame = df.assign(_v=_param_values(df, metric) if metric.kind != "speed" else 0.0,
-                      _ok=(df["outcome"] == "success").astype(float))
+                      _ok=(df["outcome"] == "success").astype(float), _d=0)
+    if metric.kind == "speed":  # steady speed: progress over time, on runs that kept going
+        t = frame["time_to_success"].where(frame["outcome"] == "success",
+                                           frame.get("t_end", math.nan))
+        ok = frame["outcome"].isin(["success", "timeout"])
+        frame = frame.assign(_speed=(frame["progress"] / t).where(ok))
+    # One groupby per table, not one per design: the design loop below sees plain arrays.
+    keys_or_one = keys or ["_d"]
+    per_design = frame.groupby(keys_or_one).agg(
+        trials=("trial", "nunique"), episodes=("outcome", "size"), values=("_v", "nunique"),
+        **({"speed": ("_speed", "mean")} if metric.kind == "speed" else {}),
+        **({"floor_l": ("design.link_length", "first")} if "design.link_length" in frame else {}))
+    curves = frame.groupby(keys_or_one + ["_v"])["_ok"].mean()
+    v_all, r_all = curves.index.get_level_values("_v").to_numpy(), curves.to_numpy()
+    ends = np.cumsum(per_design["values"].to_numpy())  # both sorted by design: one slice each
+    starts = ends - per_design["values"].to_numpy()
     out = []
-    for design, part in (frame.groupby(keys) if keys else [((), frame)]):
+    for i, (design, row) in enumerate(per_design.iterrows()):
         design = design if isinstance(design, tuple) else (design,)
-        rates = part.groupby("_v")["_ok"].mean().sort_index()
+        rates = list(zip(v_all[starts[i]:ends[i]], r_all[starts[i]:ends[i]]))
         if metric.kind == "speed":
-            ok = part[part["outcome"].isin(["success", "timeout"])]
-            t = ok["time_to_success"].where(ok["outcome"] == "success",
-                                            ok.get("t_end", math.nan))
-            value = float((ok["progress"] / t).mean()) if len(ok) else math.nan
+            value = float(row["speed"])
+            contiguous = value
         else:
-            good = rates[rates >= metric.min_rate].index
-            value = float(good.max() if metric.kind == "max" else good.min()) if len(good) else math.nan
-        contiguous = _contiguous(rates, metric, _floor(part, metric)) if metric.kind != "speed" else value
-        out.append({**dict(zip(keys, design)), "metric": metric.name, "value": value,
-                    "contiguous": contiguous,
-                    "unit": metric.unit, "trials": int(part["trial"].nunique()),
-                    "episodes": len(part),
-                    "rates": json.dumps({f"{v:.4f}": round(r, 3) for v, r in rates.items()})})
+            good = [v for v, r in rates if r >= metric.min_rate]
+            value = float(max(good) if metric.kind == "max" else min(good)) if good else math.nan
+            contiguous = _contiguous(rates, metric, _floor(row.get("floor_l"), metric))
+        out.append({**(dict(zip(keys, design)) if keys else {}), "metric": metric.name,
+                    "value": value, "contiguous": contiguous, "unit": metric.unit,
+                    "trials": int(row["trials"]), "episodes": int(row["episodes"]),
+                    "rates": json.dumps({f"{v:.4f}": round(r, 3) for v, r in rates})})
     return pd.DataFrame(out)
 
 
@@ -320,11 +334,10 @@ def _tested(df: pd.DataFrame, metric: Metric, keys: list[str], part: pd.DataFram
     v = _param_values(df, metric).round(6)
     if not keys:
         return set(v)
-    sets = []
-    for _, row in part.iterrows():
-        mine = np.logical_and.reduce([np.isclose(df[c], row[c]) for c in keys])
-        sets.append(set(v[mine]))
-    return set.intersection(*sets) if sets else set()
+    designs = part[keys].drop_duplicates()
+    runs = df[keys].assign(_v=v).drop_duplicates().merge(designs, on=keys)
+    per_value = runs.groupby("_v").size()  # how many of part's designs ran each value
+    return set(per_value.index[per_value == len(designs)]) if len(designs) else set()
 
 
 def _refine(metric: Metric, path: str, base: str, values: set[float], keys: list[str],
