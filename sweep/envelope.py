@@ -207,17 +207,19 @@ def boundaries(df: pd.DataFrame, metric: Metric) -> pd.DataFrame:
     keys = _design_keys(df, metric)
     frame = df.assign(_v=_param_values(df, metric) if metric.kind != "speed" else 0.0,
                       _ok=(df["outcome"] == "success").astype(float), _d=0)
-    if metric.kind == "speed":  # steady speed: progress over time, on runs that kept going
-        t = frame["time_to_success"].where(frame["outcome"] == "success",
-                                           frame.get("t_end", math.nan))
-        ok = frame["outcome"].isin(["success", "timeout"])
-        frame = frame.assign(_speed=(frame["progress"] / t).where(ok))
     # One groupby per table, not one per design: the design loop below sees plain arrays.
     keys_or_one = keys or ["_d"]
     per_design = frame.groupby(keys_or_one).agg(
         trials=("trial", "nunique"), episodes=("outcome", "size"), values=("_v", "nunique"),
-        **({"speed": ("_speed", "mean")} if metric.kind == "speed" else {}),
         **({"floor_l": ("design.link_length", "first")} if "design.link_length" in frame else {}))
+    if metric.kind == "speed":  # steady speed: progress over time, on runs that kept going
+        t = frame["time_to_success"].where(frame["outcome"] == "success",
+                                           frame.get("t_end", math.nan))
+        ok = frame["outcome"].isin(["success", "timeout"])
+        # Series.mean per design (pairwise sums), not groupby's compensated mean: the
+        # same bits as envelopes.csv files written before
+        speeds = frame.assign(_speed=frame["progress"] / t)[ok].groupby(keys_or_one)["_speed"]
+        per_design["speed"] = speeds.agg(lambda s: s.mean())
     curves = frame.groupby(keys_or_one + ["_v"])["_ok"].mean()
     v_all, r_all = curves.index.get_level_values("_v").to_numpy(), curves.to_numpy()
     ends = np.cumsum(per_design["values"].to_numpy())  # both sorted by design: one slice each

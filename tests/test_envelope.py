@@ -77,6 +77,16 @@ def test_speed_counts_timeouts_still_driving_but_not_failures():
     assert b.loc[0.03, "value"] == pytest.approx(0.171)
 
 
+def test_speed_is_the_plain_mean_of_each_designs_runs():
+    # three runs whose compensated sum (groupby's mean) is one ulp off Series.mean
+    m = Metric("propulsion_speed", "", 0.0, 0.0, 0.0, 0.0, 0.5, {"design": {}})
+    df = pd.DataFrame({"outcome": ["success"] * 3, "progress": [2.48, 2.73, 1.06],
+                       "time_to_success": [6.9, 14.8, 17.5], "trial": [0, 1, 2]})
+    speeds = df["progress"] / df["time_to_success"]
+    assert speeds.mean() != speeds.groupby([0, 0, 0]).mean().iloc[0]  # the case is live
+    assert boundaries(df, m).iloc[0]["value"] == speeds.mean()
+
+
 def test_envelope_file_errors_name_the_metric_key(tmp_path):
     bad = tmp_path / "bad.toml"
     bad.write_text('[[metric]]\nname = "max_trench_width"\nparameter = "width"\n'
