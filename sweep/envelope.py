@@ -63,6 +63,11 @@ class Metric:
         return self.refine + (self.resolution,)
 
     @property
+    def coarse(self) -> list[float] | None:
+        """The coarse pass's swept values (None: nothing is swept, as for the speed)."""
+        return grid(self.lo, self.hi, self.step) if self.step else None
+
+    @property
     def unit(self) -> str:
         return METRICS[self.name][0]
 
@@ -114,7 +119,7 @@ def load_envelopes(path: str | os.PathLike) -> tuple[str, list[Metric]]:
                        f"to the resolution {res:g}, got {list(refine)}")
         metric = Metric(m["name"], m.get("parameter", ""), lo, hi, step, res,
                         float(m.get("min_rate", 0.5)), tables, refine)
-        metric_study(metric, grid(lo, hi, step) if step else None, file)  # validate before running
+        metric_study(metric, metric.coarse, file)  # validate before running
         metrics.append(metric)
     if not metrics:
         raise StudyError(file, "metric", None, "an envelope file needs at least one [[metric]]")
@@ -127,7 +132,7 @@ def grid(lo: float, hi: float, step: float) -> list[float]:
 
 
 def metric_study(metric: Metric, values: list[float] | None, file: str,
-           designs: list[dict] | None = None, tag: str = "coarse") -> Study:
+                 designs: list[dict] | None = None, tag: str = "coarse") -> Study:
     tables = {t: dict(v) for t, v in metric.tables.items()}
     tables["study"]["name"] = f"{tables['study']['name']}-{tag}"
     if values is not None:
@@ -301,8 +306,7 @@ def stored_ids(folder: str) -> set[str]:
 def metric_passes(metric: Metric, path: str, out_dir: str, run: RunFn) -> pd.DataFrame:
     """One metric's boundaries: the coarse pass, then the refine passes it calls for."""
     base = os.path.join(out_dir, metric.name)
-    values = grid(metric.lo, metric.hi, metric.step) if metric.step else None
-    run(metric_study(metric, values, path), os.path.join(base, "coarse"))
+    run(metric_study(metric, metric.coarse, path), os.path.join(base, "coarse"))
     frames = [load_results(os.path.join(base, "coarse"))]
     if metric.kind in ("max", "min") and metric.resolution < metric.step:
         keys = _design_keys(frames[0], metric)

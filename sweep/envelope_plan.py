@@ -28,7 +28,7 @@ def plan(path: str, only: list[str] | None = None, out_dir: str | None = None,
     for m in metrics if metrics is not None else load_envelopes(path)[1]:
         if only and m.name not in only:
             continue
-        values = grid(m.lo, m.hi, m.step) if m.step else None
+        values = m.coarse
         study = metric_study(m, values, path)
         planned = episodes(study)
         coarse = len(planned)

@@ -14,7 +14,7 @@ import jax
 from mujoco.batch import Batch
 
 from sweep.assemble import build_chunk
-from sweep.envelope import grid, load_envelopes, metric_study
+from sweep.envelope import load_envelopes, metric_study
 from sweep.native_batch import run_group
 from sweep.storage import plan_chunks
 from sweep.study import episodes
@@ -23,7 +23,7 @@ FILE = "studies/design_space.toml"
 name = sys.argv[1] if len(sys.argv) > 1 else "max_trench_width"
 size = int(sys.argv[2]) if len(sys.argv) > 2 else 256
 metric = next(m for m in load_envelopes(FILE)[1] if m.name == name)
-study = metric_study(metric, grid(metric.lo, metric.hi, metric.step) if metric.step else None, FILE)
+study = metric_study(metric, metric.coarse, FILE)
 chunks = plan_chunks(episodes(study), size)  # the second chunk is timed (or the only one)
 stepping = {"s": 0.0, "calls": 0}
 _step = Batch.step
