@@ -320,6 +320,7 @@ def metric_passes(metric: Metric, path: str, out_dir: str, run: RunFn) -> pd.Dat
             prefix = "" if last else f"{n + 1}."
             sofar = pd.concat(frames, ignore_index=True)
             bounds = boundaries(sofar, metric)
+            runs = _runs(sofar, metric, keys)  # once a level: parsing rises is the cost
             for column, tag in (("value", "fine"), ("contiguous", "fine-c")):
                 for k, (b, part) in enumerate(bounds.groupby(column, dropna=False)):
                     if math.isnan(b):
@@ -328,21 +329,25 @@ def metric_passes(metric: Metric, path: str, out_dir: str, run: RunFn) -> pd.Dat
                         part = part[part["contiguous"] != part["value"]]
                         if part.empty:
                             continue
-                    tested = _tested(sofar, metric, keys, part)
+                    tested = _tested(runs, keys, part)
                     frames += _refine(metric, path, base, tested, keys, b, part,
                                       f"{tag}{prefix}{k}", run, prev, level)
             prev = level
     return boundaries(pd.concat(frames, ignore_index=True), metric)
 
 
-def _tested(df: pd.DataFrame, metric: Metric, keys: list[str], part: pd.DataFrame) -> set[float]:
-    """The swept values already run for every design of `part` (a group of boundaries)."""
-    v = _param_values(df, metric).round(6)
+def _runs(df: pd.DataFrame, metric: Metric, keys: list[str]) -> pd.DataFrame:
+    """Each (design, swept value) pair run so far, once."""
+    return df[keys].assign(_v=_param_values(df, metric).round(6)).drop_duplicates()
+
+
+def _tested(runs: pd.DataFrame, keys: list[str], part: pd.DataFrame) -> set[float]:
+    """The swept values already run (`runs`, from _runs) for every design of `part`
+    (a group of boundaries)."""
     if not keys:
-        return set(v)
+        return set(runs["_v"])
     designs = part[keys].drop_duplicates()
-    runs = df[keys].assign(_v=v).drop_duplicates().merge(designs, on=keys)
-    per_value = runs.groupby("_v").size()  # how many of part's designs ran each value
+    per_value = runs.merge(designs, on=keys).groupby("_v").size()  # part's designs per value
     return set(per_value.index[per_value == len(designs)]) if len(designs) else set()
 
 
