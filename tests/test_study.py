@@ -15,7 +15,16 @@ from sweep.instances import make_instance
 from sweep.study import StudyError, episodes, expand, load_default_study, load_study
 
 REPO = Path(__file__).resolve().parents[1]
-DROP = object()
+
+
+class _Drop:
+    """Marks a key to delete. Its fixed repr keeps test ids alike in every xdist worker."""
+
+    def __repr__(self):
+        return "DROP"
+
+
+DROP = _Drop()
 BASE = {
     "study": {"name": "t", "seed": 1, "sampling": "grid", "trials": 2},
     "design": {"link_length": [0.0905, 0.1], "wheel_radius": {"min": 0.04, "max": 0.06,
