@@ -5,6 +5,7 @@ from __future__ import annotations
 import copy
 import math
 from pathlib import Path
+from unittest.mock import sentinel
 
 import pytest
 
@@ -15,16 +16,9 @@ from sweep.instances import make_instance
 from sweep.study import StudyError, episodes, expand, load_default_study, load_study
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-class _Drop:
-    """Marks a key to delete. Its fixed repr keeps test ids alike in every xdist worker."""
-
-    def __repr__(self):
-        return "DROP"
-
-
-DROP = _Drop()
+# Marks a key to delete; a named sentinel's repr, unlike object()'s address, is the same in
+# every xdist worker, so they collect the same test ids.
+DROP = sentinel.DROP
 BASE = {
     "study": {"name": "t", "seed": 1, "sampling": "grid", "trials": 2},
     "design": {"link_length": [0.0905, 0.1], "wheel_radius": {"min": 0.04, "max": 0.06,
