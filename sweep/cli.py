@@ -6,6 +6,7 @@
     sweep envelope FILE [--out DIR] [--backend mjx|mujoco]
     sweep report OUT
     sweep replay OUT --episode ID [--rrd FILE] [--video FILE.mp4]
+    sweep contacts OUT EPISODE [EPISODE ...] [--window S]
     sweep bench [STUDY] [--mjx-batches 1024,4096] [--native-batch 64]
 
 With no STUDY, `run` runs the embedded default study (studies/smoke.toml).
@@ -153,6 +154,9 @@ def main(argv: list[str] | None = None) -> int:
     from sweep.replay import add_replay_parser
 
     add_replay_parser(sub)
+    from sweep.contacts import add_contacts_parser
+
+    add_contacts_parser(sub)
     bench = sub.add_parser("bench", help="MJX against native MuJoCo on one study (prints a table)",
                            add_help=False)
     bench.add_argument("rest", nargs=argparse.REMAINDER)

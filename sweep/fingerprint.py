@@ -28,9 +28,10 @@ PACKAGES = ("controller_jax", "models", "sweep")
 SUFFIXES = (".py", ".xml", ".toml")
 # sweep modules that plan (checked apart by Store.check_plan), execute, store or present
 # results: editing them cannot change an outcome
-NOT_OUTCOME = frozenset({"__init__.py", "bench.py", "cli.py", "cluster.py", "envelope.py",
-                         "envelope_plan.py", "fingerprint.py", "recording.py", "replay.py",
-                         "report.py", "storage.py", "toml_write.py", "paper_figures.toml"})
+NOT_OUTCOME = frozenset({"__init__.py", "bench.py", "cli.py", "cluster.py", "contacts.py",
+                         "envelope.py", "envelope_plan.py", "fingerprint.py", "recording.py",
+                         "replay.py", "report.py", "storage.py", "toml_write.py",
+                         "paper_figures.toml"})
 
 
 def source_files(root: Path = ROOT) -> list[Path]:

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import jax
 import jax.numpy as jnp
@@ -65,8 +65,12 @@ def _first(tree: Any) -> Any:
     return jax.tree.map(lambda x: np.asarray(x)[0], tree)
 
 
-def record_episode(group: Group) -> Trace:
-    """Run a group of one episode exactly as `run_group` does, recording every tick."""
+def record_episode(group: Group,
+                   on_tick: Callable[[mujoco.MjModel, mujoco.MjData], None] | None = None) -> Trace:
+    """Run a group of one episode exactly as `run_group` does, recording every tick.
+    `on_tick(model, data)`, if given, sees a copy of the simulation after each tick's
+    physics (mj_forward run on it: contacts and their forces current), for probes that
+    need more than the Trace keeps; it cannot change the run."""
     scene, program = group.scenes[0], group.program
     batch = Batch(scene.model, nsim=1, nthread=0)
     batch.set_models([scene.model])
@@ -74,6 +78,7 @@ def record_episode(group: Group) -> Trace:
     pose = {name: batch.bind(name) for name in ("time", "qpos", "xpos", "xquat")}
     ctrl = batch.bind("ctrl")
     bodies = np.arange(program.layout.body_head, scene.model.nbody)
+    probe_data = mujoco.MjData(scene.model) if on_tick is not None else None
 
     def read() -> Readout:  # as run_group's read(), float32 copies
         v = {k: np.asarray(x, np.float32) for k, x in views.items()}
@@ -104,6 +109,10 @@ def record_episode(group: Group) -> Trace:
             break
         ctrl[:] = np.asarray(u, np.float64)
         batch.step(ids=np.array([0]), nstep=group.substeps)
+        if on_tick is not None:
+            data = batch.get_data(0, probe_data)
+            mujoco.mj_forward(scene.model, data)
+            on_tick(scene.model, data)
     else:
         carry, _ = step(carry, True)
     col = {k: jax.tree.map(lambda *xs: np.stack(xs), *[r[k] for r in rows]) for k in rows[0]}

@@ -102,9 +102,10 @@ def _mismatch_note(header: dict) -> str:
 
 
 def replay(out_dir: str | os.PathLike, episode_id: str, rrd_path: str | os.PathLike | None = None,
-           video_path: str | os.PathLike | None = None) -> ReplayResult:
+           video_path: str | os.PathLike | None = None, on_tick: Any = None) -> ReplayResult:
     """Re-simulate one stored episode; `result.match` says whether its outcome is the stored
-    one (`result.message` says it loudly when not)."""
+    one (`result.message` says it loudly when not). `on_tick(model, data)`: a probe called
+    after each tick's physics (`sweep.recording.record_episode`)."""
     study, header = load_sweep(out_dir)
     from sweep.study import episodes
     ep = next((e for e in episodes(study) if e.episode_id == episode_id), None)
@@ -123,7 +124,7 @@ def replay(out_dir: str | os.PathLike, episode_id: str, rrd_path: str | os.PathL
     from sweep.recording import record_episode, write_rrd
     spec, controller = episode_spec(study, ep)
     group = build_group([spec], controller, study.duration, study.control_dt)
-    trace = record_episode(group)
+    trace = record_episode(group, on_tick)
     outcome = Outcome(int(trace.metrics.outcome)).name.lower()
     t_end = float(trace.metrics.t_end)
     stored, stored_t = str(row["outcome"].iloc[0]), float(row["t_end"].iloc[0])

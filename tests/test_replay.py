@@ -3,6 +3,7 @@ mismatches, exit status 2 on bad input."""
 from __future__ import annotations
 
 import argparse
+import math
 import dataclasses
 import json
 import os
@@ -180,3 +181,36 @@ def test_video_and_picture_render_offscreen(sweep_out, tmp_path):
     run = subprocess.run([sys.executable, "-m", "sweep.replay", "--picture", str(pic)], env=env,
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0 and pic.stat().st_size > 10_000, run.stderr
+
+
+def test_contact_probe_carries_the_robot_weight_on_flat_ground(sweep_out):
+    from sweep.contacts import contact_forces, summary
+    row = load_results(sweep_out).query("trial == 0").iloc[0]
+    result, forces = contact_forces(sweep_out, row["episode_id"])
+    assert result.match, result.message  # the probe only reads the simulation
+    per_tick = forces.groupby(["t", "kind"])["normal"].sum().unstack(fill_value=0.0)
+    settled = per_tick[per_tick.index > 0.5]  # past the start's settling bounce
+    weight = row["design.total_mass"] * 9.81
+    assert settled["floor"].mean() == pytest.approx(weight, rel=0.03)
+    assert "wall" not in settled or settled["wall"].abs().max() < 1e-9
+    # sphere wheels carry it all: 3 modules, 4 axles, two wheels each; no link touches
+    assert set(forces["body"]) == {f"wheel{k}_{side}" for k in range(4) for side in "LR"}
+    table = summary(forces, result.t_end, window=0.5)
+    assert table["wall_normal_N"].max() == 0.0 and len(table) == math.ceil(result.t_end / 0.5)
+
+
+def test_contacts_command_exit_status(sweep_out, capsys):
+    from sweep.contacts import add_contacts_parser
+    parser = argparse.ArgumentParser()
+    add_contacts_parser(parser.add_subparsers())
+
+    def cli(*argv: str) -> int:
+        args = parser.parse_args(["contacts", *argv])
+        return args.func(args)
+
+    assert cli(str(sweep_out), "no-such-episode") == 2
+    assert cli(str(sweep_out), "x", "--window", "0") == 2
+    assert "--window" in capsys.readouterr().err
+    episode = load_results(sweep_out)["episode_id"].iloc[0]
+    assert cli(str(sweep_out), episode, "--window", "1") == 0
+    assert "floor_normal_N" in capsys.readouterr().out
