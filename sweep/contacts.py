@@ -20,16 +20,19 @@ WALL_NORMAL_Z = math.cos(math.radians(45.0))  # |n_z| below this: a wall contact
 COLUMNS = ["t", "body", "kind", "normal", "friction"]
 
 
-def probe() -> tuple[list[tuple], Any]:
-    """(rows, on_tick): an `on_tick` for `sweep.replay.replay` that appends one row
-    (t, body name, kind, normal [N], friction [N]) per robot-terrain contact and tick."""
+def probe() -> tuple[list[tuple], list[float], Any]:
+    """(rows, ticks, on_tick): an `on_tick` for `sweep.replay.replay` that appends one row
+    (t, body name, kind, normal [N], friction [N]) per robot-terrain contact and tick, and
+    every tick's time (a tick without contacts has no row but still counts in a mean)."""
     import mujoco
     import numpy as np
     rows: list[tuple] = []
+    ticks: list[float] = []
     f6 = np.zeros(6)
 
     def on_tick(model: mujoco.MjModel, data: mujoco.MjData) -> None:
         first_robot = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "link0")
+        ticks.append(float(data.time))
         for i in range(data.ncon):
             c = data.contact[i]
             b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
@@ -41,30 +44,33 @@ def probe() -> tuple[list[tuple], Any]:
             rows.append((float(data.time), name, kind, float(f6[0]),
                          float(math.hypot(f6[1], f6[2]))))
 
-    return rows, on_tick
+    return rows, ticks, on_tick
 
 
-def contact_forces(out_dir: str | os.PathLike, episode_id: str) -> tuple[Any, Any]:
-    """(ReplayResult, DataFrame of COLUMNS, one row per tick, body and kind, summed over
-    that body's contacts of that kind) for one stored episode."""
+def contact_forces(out_dir: str | os.PathLike, episode_id: str) -> tuple[Any, Any, Any]:
+    """(ReplayResult, DataFrame of COLUMNS with one row per tick, body and kind, summed
+    over that body's contacts of that kind, every tick's time (array)) for one stored
+    episode."""
+    import numpy as np
     import pandas as pd
     from sweep.replay import replay
-    rows, on_tick = probe()
+    rows, ticks, on_tick = probe()
     result = replay(out_dir, episode_id, on_tick=on_tick)
     df = pd.DataFrame(rows, columns=COLUMNS)
-    return result, df.groupby(["t", "body", "kind"], as_index=False)[["normal", "friction"]].sum()
+    forces = df.groupby(["t", "body", "kind"], as_index=False)[["normal", "friction"]].sum()
+    return result, forces, np.asarray(ticks)
 
 
-def summary(forces: Any, t_end: float, window: float = 5.0) -> Any:
+def summary(forces: Any, ticks: Any, window: float = 5.0) -> Any:
     """Per time window: mean wall and floor normal force and wall friction over the
     window's ticks [N], and the three bodies with the highest mean wall normal force."""
     import numpy as np
     import pandas as pd
-    ticks = np.sort(forces["t"].unique()) if len(forces) else np.zeros(0)
+    t_end = float(np.max(ticks)) if len(ticks) else 0.0
     out = []
-    for a in np.arange(0.0, t_end, window):
-        n = max(int(((ticks >= a) & (ticks < a + window)).sum()), 1)
-        part = forces[(forces["t"] >= a) & (forces["t"] < a + window)]
+    for a in np.arange(0.0, t_end, window):  # (a, a + window]: ticks end at 0 < t <= t_end
+        n = max(int(((ticks > a) & (ticks <= a + window)).sum()), 1)
+        part = forces[(forces["t"] > a) & (forces["t"] <= a + window)]
         wall, floor = part[part["kind"] == "wall"], part[part["kind"] == "floor"]
         top = (wall.groupby("body")["normal"].sum() / n).sort_values(ascending=False).head(3)
         out.append({"from_s": a, "to_s": min(a + window, t_end),
@@ -95,11 +101,11 @@ def run_contacts_command(args: argparse.Namespace) -> int:
     status = 0
     for episode_id in args.episodes:
         try:
-            result, forces = contact_forces(args.out, episode_id)
+            result, forces, ticks = contact_forces(args.out, episode_id)
         except ReplayError as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
         print(result.message)
-        print(summary(forces, result.t_end, args.window).round(1).to_string(index=False))
+        print(summary(forces, ticks, args.window).round(1).to_string(index=False))
         status = status or int(not result.match)
     return status

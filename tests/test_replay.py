@@ -186,7 +186,7 @@ def test_video_and_picture_render_offscreen(sweep_out, tmp_path):
 def test_contact_probe_carries_the_robot_weight_on_flat_ground(sweep_out):
     from sweep.contacts import contact_forces, summary
     row = load_results(sweep_out).query("trial == 0").iloc[0]
-    result, forces = contact_forces(sweep_out, row["episode_id"])
+    result, forces, ticks = contact_forces(sweep_out, row["episode_id"])
     assert result.match, result.message  # the probe only reads the simulation
     per_tick = forces.groupby(["t", "kind"])["normal"].sum().unstack(fill_value=0.0)
     settled = per_tick[per_tick.index > 0.5]  # past the start's settling bounce
@@ -195,8 +195,10 @@ def test_contact_probe_carries_the_robot_weight_on_flat_ground(sweep_out):
     assert "wall" not in settled or settled["wall"].abs().max() < 1e-9
     # sphere wheels carry it all: 3 modules, 4 axles, two wheels each; no link touches
     assert set(forces["body"]) == {f"wheel{k}_{side}" for k in range(4) for side in "LR"}
-    table = summary(forces, result.t_end, window=0.5)
+    assert len(ticks) == round(result.t_end / 0.02) and ticks.max() == pytest.approx(result.t_end)
+    table = summary(forces, ticks, window=0.5)
     assert table["wall_normal_N"].max() == 0.0 and len(table) == math.ceil(result.t_end / 0.5)
+    assert table["floor_normal_N"].iloc[1:].to_numpy() == pytest.approx(weight, rel=0.03)
 
 
 def test_contacts_command_exit_status(sweep_out, capsys):
