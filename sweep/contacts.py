@@ -29,19 +29,22 @@ def probe() -> tuple[list[tuple], list[float], Any]:
     rows: list[tuple] = []
     ticks: list[float] = []
     f6 = np.zeros(6)
+    names: list[str | None] = []  # per body id, robot bodies only; filled on the first tick
 
     def on_tick(model: mujoco.MjModel, data: mujoco.MjData) -> None:
-        first_robot = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "link0")
+        if not names:  # the robot is every body from link0 on (as RobotLayout.from_model)
+            first_robot = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "link0")
+            names.extend(mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, b)
+                         if b >= first_robot else None for b in range(model.nbody))
         ticks.append(float(data.time))
         for i in range(data.ncon):
             c = data.contact[i]
-            b1, b2 = model.geom_bodyid[c.geom1], model.geom_bodyid[c.geom2]
-            if (b1 >= first_robot) == (b2 >= first_robot):
+            n1, n2 = names[model.geom_bodyid[c.geom1]], names[model.geom_bodyid[c.geom2]]
+            if (n1 is None) == (n2 is None):
                 continue  # robot-robot (or terrain-terrain): not a terrain load
             mujoco.mj_contactForce(model, data, i, f6)
             kind = "floor" if abs(c.frame[2]) >= WALL_NORMAL_Z else "wall"
-            name = mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, int(max(b1, b2)))
-            rows.append((float(data.time), name, kind, float(f6[0]),
+            rows.append((float(data.time), n1 or n2, kind, float(f6[0]),
                          float(math.hypot(f6[1], f6[2]))))
 
     return rows, ticks, on_tick
@@ -94,7 +97,8 @@ def add_contacts_parser(subparsers: Any) -> argparse.ArgumentParser:
 
 def run_contacts_command(args: argparse.Namespace) -> int:
     """Exit status as `sweep replay`: 0 every outcome as stored, 1 not, 2 bad input."""
-    from sweep.replay import ReplayError
+    os.environ.setdefault("JAX_PLATFORMS", "cpu")  # as `sweep replay`
+    from sweep.replay import bad_input_errors
     if args.window <= 0:
         print(f"error: --window must be positive, got {args.window}", file=sys.stderr)
         return 2
@@ -102,7 +106,7 @@ def run_contacts_command(args: argparse.Namespace) -> int:
     for episode_id in args.episodes:
         try:
             result, forces, ticks = contact_forces(args.out, episode_id)
-        except ReplayError as e:
+        except bad_input_errors() as e:
             print(f"error: {e}", file=sys.stderr)
             return 2
         print(result.message)

@@ -232,14 +232,21 @@ def picture(path: str | os.PathLike, size: tuple[int, int] = (720, 1280)) -> Pat
     return Path(path)
 
 
-def run_replay_command(args: argparse.Namespace) -> int:
-    os.environ.setdefault("JAX_PLATFORMS", "cpu")  # native backend: JAX only runs the tick
+def bad_input_errors() -> tuple[type[Exception], ...]:
+    """What `replay` raises for bad input (exit status 2): no folder or episode, an
+    unreadable manifest, a study spec that no longer parses. For the replaying commands,
+    which also set JAX_PLATFORMS=cpu first (native backend: JAX only runs the tick)."""
     from sweep.storage import StorageError
     from sweep.study import StudyError
+    return ReplayError, StorageError, StudyError
+
+
+def run_replay_command(args: argparse.Namespace) -> int:
+    os.environ.setdefault("JAX_PLATFORMS", "cpu")  # native backend: JAX only runs the tick
     try:
         rrd = args.rrd or Path(args.out) / "replays" / f"{args.episode}.rrd"
         result = replay(args.out, args.episode, rrd_path=rrd, video_path=args.video)
-    except (ReplayError, StorageError, StudyError, RenderUnavailable) as e:
+    except (*bad_input_errors(), RenderUnavailable) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1 if isinstance(e, RenderUnavailable) else 2
     print(result.message, file=sys.stdout if result.match else sys.stderr)

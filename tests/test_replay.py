@@ -3,9 +3,9 @@ mismatches, exit status 2 on bad input."""
 from __future__ import annotations
 
 import argparse
-import math
 import dataclasses
 import json
+import math
 import os
 import shutil
 import subprocess
@@ -201,7 +201,7 @@ def test_contact_probe_carries_the_robot_weight_on_flat_ground(sweep_out):
     assert table["floor_normal_N"].iloc[1:].to_numpy() == pytest.approx(weight, rel=0.03)
 
 
-def test_contacts_command_exit_status(sweep_out, capsys):
+def test_contacts_command_exit_status(sweep_out, tmp_path, capsys):
     from sweep.contacts import add_contacts_parser
     parser = argparse.ArgumentParser()
     add_contacts_parser(parser.add_subparsers())
@@ -213,6 +213,11 @@ def test_contacts_command_exit_status(sweep_out, capsys):
     assert cli(str(sweep_out), "no-such-episode") == 2
     assert cli(str(sweep_out), "x", "--window", "0") == 2
     assert "--window" in capsys.readouterr().err
+    broken = tmp_path / "broken"
+    shutil.copytree(sweep_out, broken)
+    (broken / "manifest.jsonl").write_text("not json\n")
+    assert cli(str(broken), "x") == 2  # an unreadable manifest: bad input, as for `sweep replay`
+    assert capsys.readouterr().err.startswith("error:")
     episode = load_results(sweep_out)["episode_id"].iloc[0]
     assert cli(str(sweep_out), episode, "--window", "1") == 0
     assert "floor_normal_N" in capsys.readouterr().out
