@@ -206,7 +206,7 @@ class Store:
         """The episode ids of a stored chunk (read once: a resume asks twice)."""
         if chunk_id not in self._ids:
             path = self.out_dir / self.entries[chunk_id]["file"]
-            self._ids[chunk_id] = set(pd.read_parquet(path, columns=["episode_id"])["episode_id"])
+            self._ids[chunk_id] = set(_read_chunk(path, ["episode_id"])["episode_id"])
         return self._ids[chunk_id]
 
     def write_chunk(self, chunk_id: str, frame: pd.DataFrame, replace: bool = False) -> None:
@@ -333,6 +333,19 @@ def _resume(out: Path, new: dict) -> Store:
     return Store(out, old, chunks, note, changed)
 
 
+def _read_chunk(path: Path, columns: list[str] | None) -> pd.DataFrame:
+    """A listed chunk's rows. Chunks are written whole (temp file, os.replace), so one
+    that will not parse was damaged afterwards: say which file, not pyarrow's traceback."""
+    import pyarrow  # pandas' Parquet engine; imported here to name its error type
+
+    try:
+        return pd.read_parquet(path, columns=columns)
+    except (pyarrow.ArrowException, OSError) as e:
+        raise StorageError(f"{path.parent}: chunk file {path.name} listed in the manifest is "
+                           f"unreadable ({type(e).__name__}: {e}); restore it from a copy, or "
+                           f"delete it and its manifest line to run that chunk again") from None
+
+
 def load_results(out_dir: str | os.PathLike, columns: list[str] | None = None) -> pd.DataFrame:
     """All rows of the chunks the manifest lists (stray and temp files are ignored); with
     `columns`, only those columns are read."""
@@ -344,7 +357,7 @@ def load_results(out_dir: str | os.PathLike, columns: list[str] | None = None) -
         if not path.is_file():
             raise StorageError(f"{out}: chunk file {entry['file']} listed in the manifest is "
                                f"missing")
-        frames.append(pd.read_parquet(path, columns=columns))
+        frames.append(_read_chunk(path, columns))
     if not frames:
         return pd.DataFrame()
     return pd.concat(frames, ignore_index=True)

@@ -167,6 +167,20 @@ def test_listed_chunk_file_missing_is_an_error(tmp_path):
         open_store(out, study(), "native", "cpu", 3, resume=True)
 
 
+def test_damaged_chunk_file_is_a_storage_error_naming_it(tmp_path):
+    out = tmp_path / "out"
+    store = run(out, study())
+    chunk = min(store.done)
+    path = out / store.entries[chunk]["file"]
+    path.write_bytes(path.read_bytes()[:40])  # e.g. a disk error or a bad copy after the write
+    with pytest.raises(StorageError, match=rf"{path.name} .*unreadable"):
+        load_results(out)
+    resumed = open_store(out, study(), "native", "cpu", 3, resume=True)
+    planned = next(c for c in plan_chunks(episodes(study()), 3) if c.chunk_id == chunk)
+    with pytest.raises(StorageError, match="unreadable"):
+        resumed.short(planned)
+
+
 def test_corrupt_manifest_line_before_the_end_is_an_error(tmp_path):
     out = tmp_path / "out"
     run(out, study())
