@@ -20,6 +20,9 @@ from sweep.study import loads_study
 from small_study import FRICTION, small_study
 
 ray = pytest.importorskip("ray")
+# ray.init starts its GCS server and raylet with Popen(preexec_fn=...), which runs JAX's
+# at-fork hook and its warning; those children exec at once and never touch JAX's threads.
+pytestmark = pytest.mark.filterwarnings(r"ignore:os\.fork\(\) was called:RuntimeWarning")
 
 STUDY = small_study("ray_test", 9, {"family": "flat", "distance": [0.2, 0.4, 0.6]}, trials=2,
                     controller={"speed": [0.15, 0.25]}, episode={"duration": 4.0},
@@ -117,14 +120,16 @@ def test_driver_killed_then_resumed_on_the_cluster(cluster, reference, tmp_path)
     cmd = [sys.executable, "-m", "sweep.cli", "run", str(study), "--out", str(out),
            "--cluster", "ray", "--address", address, "--chunk-size", "2"]
     env = dict(os.environ, JAX_PLATFORMS="cpu")
-    proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    log = tmp_path / "driver.stderr"  # a file, not a pipe nobody drains while polling
+    with open(log, "wb") as err:
+        proc = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=err)
     manifest = out / "manifest.jsonl"
     deadline = time.time() + 300  # 45 s alone on 2 cores; a loaded machine took over 120
     while proc.poll() is None and time.time() < deadline:
         if manifest.exists() and manifest.read_text().count('"kind": "chunk"') >= 2:
             break
         time.sleep(0.05)
-    assert proc.poll() is None, proc.stderr.read().decode()[-2000:]
+    assert proc.poll() is None, log.read_text()[-2000:]
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     done = manifest.read_text().count('"kind": "chunk"') if manifest.exists() else 0

@@ -23,10 +23,21 @@ STUDY = small_study("kill_test", 5, {"family": "flat", "distance": [0.2, 0.4, 0.
 
 
 def _run(study: Path, out: Path, *extra: str) -> subprocess.Popen:
+    """The CLI in a child process. Its stderr goes to a file beside `out` (appended by
+    each run), not to a pipe that nobody drains while the test polls or sleeps."""
     env = dict(os.environ, JAX_PLATFORMS="cpu")
-    return subprocess.Popen([sys.executable, "-m", "sweep.cli", "run", str(study), "--out",
-                             str(out), "--backend", "mujoco", "--chunk-size", "2", *extra],
-                            env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    with open(_log(out), "ab") as err:  # the child holds its own descriptor
+        return subprocess.Popen([sys.executable, "-m", "sweep.cli", "run", str(study), "--out",
+                                 str(out), "--backend", "mujoco", "--chunk-size", "2", *extra],
+                                env=env, stdout=subprocess.DEVNULL, stderr=err)
+
+
+def _log(out: Path) -> Path:
+    return out.with_name(f"{out.name}.stderr")
+
+
+def _succeeds(proc: subprocess.Popen, out: Path) -> None:
+    assert proc.wait(timeout=600) == 0, _log(out).read_text()[-2000:]
 
 
 def _chunks_done(out: Path) -> int:
@@ -43,7 +54,7 @@ def uninterrupted(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("reference")
     study = tmp / "study.toml"
     study.write_text(STUDY)
-    assert _run(study, tmp / "out").wait(timeout=600) == 0
+    _succeeds(_run(study, tmp / "out"), tmp / "out")
     expected = load_results(tmp / "out").sort_values("episode_id").reset_index(drop=True)
     assert len(expected) == 12
     return study, expected
@@ -62,7 +73,7 @@ def test_kill_then_resume_equals_an_uninterrupted_run(tmp_path, uninterrupted):
     proc.wait()
     partial = _chunks_done(out)
     assert 2 <= partial < 6
-    assert _run(study, out, "--resume").wait(timeout=600) == 0
+    _succeeds(_run(study, out, "--resume"), out)
     got = load_results(out).sort_values("episode_id").reset_index(drop=True)
     assert got["episode_id"].is_unique
     pd.testing.assert_frame_equal(got, expected)
@@ -153,6 +164,6 @@ def test_kill_at_a_random_moment_then_resume(tmp_path, delay, uninterrupted):
     if proc.poll() is None:
         proc.send_signal(signal.SIGKILL)
     proc.wait()
-    assert _run(study, out, "--resume").wait(timeout=600) == 0
+    _succeeds(_run(study, out, "--resume"), out)
     got = load_results(out).sort_values("episode_id").reset_index(drop=True)
     pd.testing.assert_frame_equal(got, expected)
