@@ -3,14 +3,20 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pytest
 
 from models.robot.design import RobotDesign
 
 
 def test_total_mass_is_table_i(flat_scene):
+    # Exact: the links take what servos and wheels leave of 9.2 kg, so a builder that drops
+    # or double-counts one part (60-153 g, under 2 % of the total) would show here.
     m, lay = flat_scene.model, flat_scene.layout
-    robot_mass = m.body_subtreemass[lay.body_head]
-    assert abs(robot_mass - 9.2) / 9.2 < 0.01
+    assert m.body_subtreemass[lay.body_head] == pytest.approx(9.2, abs=1e-9)
+    wheels = [b for b in range(m.nbody)
+              if mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b).startswith("wheel")]
+    assert len(wheels) == 20  # two per axle, 10 axles
+    assert m.body_mass[wheels].sum() == pytest.approx(20 * 0.060, abs=1e-9)
 
 
 def test_length_is_table_i(flat_scene):

@@ -60,10 +60,16 @@ def test_up_head_forms_then_waits_for_wheels_a_and_b():
 def test_shift_moves_the_part_back_one_module_and_noise_does_not_start_it():
     p = params(stairs(), t_start=0.0)
     ground = np.full(N + 1, REST)
-    rng = np.random.default_rng(0)
-    noisy_air = [np.where(np.arange(N + 1) == 0, AIR + rng.normal(0, 0.005), ground) for _ in range(150)]
-    out = run(p, noisy_air + [ground] * 120)
-    assert all(int(s.slot_phase[0]) != sm.SHIFTING for s, _ in out[:150])
+    # Wheel a reads its tread for two ticks now and then while waiting (a noisy edge): one
+    # tick short of the debounce, and the count must start again after each miss.
+    head_air = ground.copy()
+    head_air[0] = AIR
+    blips = {115, 116, 125, 126, 135, 136, 145, 146}
+    seq = [ground if k in blips else head_air for k in range(150)]
+    out = run(p, seq + [ground] * 120)
+    phases = [int(s.slot_phase[0]) for s, _ in out]
+    assert phases[112] == sm.WAITING  # formed: the blips fall where the shift could start
+    assert sm.SHIFTING not in phases[:152] and phases[152] == sm.SHIFTING
     st = out[-1][0]
     assert int(st.slot_i[0]) == 2 and int(st.n_shifts) >= 1
     # the part at i = 2 uses pitch joints 1..4; joint 5 onwards stays straight
@@ -101,7 +107,7 @@ def test_descent_head_folds_when_axle_2_passes_the_edge():
     assert float(out[-1][1].wheel_speed[0, 0]) == 0.0  # stops while the head folds down
 
 
-def test_joint_limit_avoidance_never_exceeds_113_deg():
+def test_joint_limit_avoidance_keeps_wheel_i_minus_2_level_through_the_machine():
     L = DESIGN.module_length
     lim = np.radians(113.0)
     h = jnp.linspace(L, 2 * L, 64)[:, None]
@@ -114,17 +120,26 @@ def test_joint_limit_avoidance_never_exceeds_113_deg():
         from controller_jax.shift_geometry import sagittal_fk
         psi = jnp.concatenate([jnp.zeros((ang.shape[0], 1)), ang], -1)  # module i+3 level
         z = sagittal_fk(L, psi)[..., 1]  # axles i-3 .. i+3
-        ok = np.asarray(exact)
-        assert ok.mean() > 0.5
-        assert np.abs(np.asarray(z[:, 1] - z[:, 0])[ok]).max() < 1e-4
+        assert np.asarray(exact).all()  # App. A finds an exact correction on L..2L risers
+        assert np.abs(np.asarray(z[:, 1] - z[:, 0])).max() < 1e-4
+        nominal = sm.slot_angles(L, h.ravel().repeat(65), jnp.full(64 * 65, sm.SHIFTING),
+                                 jnp.tile(t.ravel(), 64), jnp.asarray(False), np.pi)[0]
+        engaged = np.asarray(jnp.any(ang != nominal, -1))
+        assert not engaged.any() if psi_L == lim else engaged.mean() > 0.05
 
 
-def test_controller_output_stays_inside_the_pitch_limit():
+def test_composed_pitch_targets_stay_inside_the_limit_without_the_clip():
+    # The output is clipped to the limit at the end, so "inside" alone would hold whatever
+    # the composition did. Two shifts and the head raise on 0.185 m risers peak at 103 deg
+    # (the nominal shift's 103.7 deg, test_shift_limits): a part whose angles were added
+    # twice at a shared joint would sit on the 113 deg clip instead.
     p = params(stairs((0.185,) * 4, (0.255,) * 3), t_start=0.0)
     ground = np.full(N + 1, REST)
-    for _, ctrl in run(p, [ground] * 400):
-        assert float(jnp.abs(ctrl.psi).max()) <= DESIGN.pitch_limit + 1e-6
-        assert float(jnp.abs(ctrl.phi).max()) == 0.0
+    out = run(p, [ground] * 400)
+    peak = max(float(jnp.abs(ctrl.psi).max()) for _, ctrl in out)
+    assert np.radians(95.0) < peak < DESIGN.pitch_limit - np.radians(5.0)
+    assert int(out[-1][0].n_shifts) == 2
+    assert all(float(jnp.abs(ctrl.phi).max()) == 0.0 for _, ctrl in out)  # no yaw on stairs
 
 
 def test_jit_vmap_over_4096_matches_single_call():
