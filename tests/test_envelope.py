@@ -100,12 +100,32 @@ def test_envelope_file_errors_name_the_metric_key(tmp_path):
         load_envelopes(bad)
 
 
-def test_shipped_envelope_files_validate():
-    for path in ("studies/table2.toml", "studies/table3.toml", "studies/envelope_module_length.toml",
-                 "studies/envelope_wheel_radius.toml", "studies/envelope_torque.toml",
-                 "studies/design_space.toml"):
-        _, metrics = load_envelopes(path)
-        assert metrics
+ALL_ENVELOPES = ["max_trench_width", "max_step_without_riser", "max_step_with_riser",
+                 "min_l_path_width", "propulsion_speed", "max_stair_rise"]
+
+
+def test_shipped_envelope_files_validate_and_cover_what_the_tables_need():
+    names = {path: [m.name for m in load_envelopes(f"studies/{path}.toml")[1]]
+             for path in ("table2", "table3", "envelope_module_length", "envelope_wheel_radius",
+                          "envelope_torque", "design_space")}
+    assert names.pop("table2") == ["propulsion_speed", "max_trench_width", "max_step_without_riser",
+                                   "max_step_with_riser", "min_l_path_width"]  # Table II's rows
+    assert names.pop("table3") == ["max_step_with_riser", "max_stair_rise"]
+    assert all(got == ALL_ENVELOPES for got in names.values())  # every envelope, every study
+
+
+@pytest.mark.parametrize("path,swept", [
+    ("envelope_module_length", {"link_length": (0.06, 0.13)}),  # modules of 0.12-0.26 m
+    ("envelope_wheel_radius", {"wheel_radius": (0.03, 0.08)}),
+    ("envelope_torque", {"joint_stall_torque": (4.0, 14.0), "wheel_stall_torque": (1.0, 4.0)})])
+def test_one_parameter_studies_sweep_their_parameter_over_the_issue_range(path, swept):
+    for m in load_envelopes(f"studies/{path}.toml")[1]:
+        design = m.tables["design"]
+        assert set(design) == set(swept), m.name
+        for key, (lo, hi) in swept.items():
+            values = design[key]
+            ends = (values["min"], values["max"]) if isinstance(values, dict) else (min(values), max(values))
+            assert ends == pytest.approx((lo, hi)), (m.name, key)
 
 
 def test_report_tables_compare_with_the_paper(tmp_path):

@@ -71,8 +71,12 @@ def test_recording_holds_scene_curve_scalars_and_outcome(replayed):
         return [v for c in chunks[entity] if name in c for v in c[name]]
 
     assert len(column("/world/terrain", "Boxes3D:half_sizes")[0]) == 1  # flat: one box
-    assert column("/world/robot/link0/link0", "Capsules3D:radii")
-    assert column("/world/robot/wheel0_L/wheel0_L", "Ellipsoids3D:half_sizes")
+    # Table I's section: a link is a capsule of the body's half height and spans the
+    # link length; the wheels are spheres of the wheel radius.
+    np.testing.assert_allclose(column("/world/robot/link0/link0", "Capsules3D:radii"), [[0.02]])
+    np.testing.assert_allclose(column("/world/robot/link0/link0", "Capsules3D:lengths"), [[0.0905]])
+    np.testing.assert_allclose(column("/world/robot/wheel0_L/wheel0_L", "Ellipsoids3D:half_sizes"),
+                               [[[0.05] * 3]])
     head = column("/world/robot/link0", "Transform3D:translation")
     assert len(head) == len(result.trace.t)
     np.testing.assert_allclose(head[-1][0], result.trace.xpos[-1, 0], atol=1e-5)

@@ -156,14 +156,16 @@ def test_kill_while_writing_then_resume_equals_an_uninterrupted_run(tmp_path, mo
 
 @pytest.mark.parametrize("delay", [0.5, 3.0])
 def test_kill_at_a_random_moment_then_resume(tmp_path, delay, uninterrupted):
-    """SIGKILL after a fixed delay: early (imports, model compile) or mid-run."""
+    """SIGKILL after a fixed delay, wherever it lands: the imports, the header, the first
+    model compile (kills after stored chunks and mid-write are the tests above)."""
     study, expected = uninterrupted
     out = tmp_path / "killed"
     proc = _run(study, out)
     time.sleep(delay)
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    assert proc.poll() is None, "the run ended before it could be killed"
+    proc.send_signal(signal.SIGKILL)
+    assert proc.wait() == -signal.SIGKILL
+    assert _chunks_done(out) < 6
     _succeeds(_run(study, out, "--resume"), out)
     got = load_results(out).sort_values("episode_id").reset_index(drop=True)
     pd.testing.assert_frame_equal(got, expected)

@@ -51,7 +51,10 @@ def test_sensor_over_a_step_edge_reads_the_drop():
     sim.data.qpos[root] += 0.2 + scene.terrain.params["start_gap"]
     mujoco.mj_forward(scene.model, sim.data)
     reading = sim.ranges()
+    rest = range_at_rest(scene.design) + 0.002
     top_rise = scene.terrain.params["rises"][-1]
-    assert reading[0] > top_rise  # sees the next tread down
-    assert abs(reading[3] - (range_at_rest(scene.design) + 0.002)) < 1e-6
     assert lay.site_range.shape == (10,)
+    # Axles 0 and 1 (0.2 m and 0.019 m past the edge) see the next tread down, exactly one
+    # rise further; the rest still read their own tread.
+    np.testing.assert_allclose(reading[:2], rest + top_rise, atol=1e-6)
+    np.testing.assert_allclose(reading[2:], rest, atol=1e-6)
