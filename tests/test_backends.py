@@ -78,35 +78,39 @@ def both_backends():
     return chunk, native, on_mjx
 
 
-def test_backends_agree_on_outcome(both_backends):
+CLEAN = np.arange(32) != POISONED  # the 31 episodes that share the batch with the NaN one
+
+
+def test_backends_agree_on_outcome_beside_a_nan_episode(both_backends):
+    from sweep.metrics import Outcome
+
     chunk, native, on_mjx = both_backends
     agree = native.outcome == on_mjx.outcome
     for k in np.flatnonzero(~agree):
         ep = chunk.episodes[k]
         print(f"disagree: l={ep.instance.design['link_length']} h={ep.instance.terrain['height']}"
               f" native={native.outcome[k]} mjx={on_mjx.outcome[k]}")
-    assert agree.sum() >= 30
-    assert len(set(native.outcome.tolist())) > 1  # the set has both climbs and failures
+    assert agree[CLEAN].sum() >= 29
+    climbed = native.outcome[CLEAN] == Outcome.SUCCESS
+    assert climbed.sum() >= 3 and (~climbed).sum() >= 3  # both climbs and failures to agree on
 
 
 def test_backends_agree_on_progress(both_backends):
     _, native, on_mjx = both_backends
-    close = np.abs(native.progress - on_mjx.progress) < 0.1
-    assert close.sum() >= 28
+    diff = np.abs(native.progress - on_mjx.progress)[CLEAN]
+    assert (diff < 0.1).sum() >= 27
 
 
-def test_a_nan_episode_is_diverged_on_both_and_its_batch_mates_still_agree(both_backends):
-    # Lanes of a vmapped batch are independent by construction (and test_divergence shows
-    # bit-identical rows alone and in a batch, natively); here: the poisoned episode is
-    # diverged at once on both backends, and the rest still agree with native MuJoCo.
+def test_a_nan_episode_is_diverged_at_once_on_both_backends(both_backends):
+    # Lanes of a vmapped batch are independent by construction (test_divergence shows
+    # bit-identical rows alone and in a batch, natively); the clean lanes' agreement with
+    # native MuJoCo above is measured in the same batch as this poisoned one.
     from sweep.metrics import Outcome
 
     _, native, on_mjx = both_backends
     for m in (native, on_mjx):
         assert m.outcome[POISONED] == Outcome.DIVERGED and m.t_end[POISONED] == 0.0
         assert np.sum(m.outcome == Outcome.DIVERGED) == 1
-    others = np.arange(32) != POISONED
-    assert np.sum(native.outcome[others] == on_mjx.outcome[others]) >= 29
 
 
 def test_native_batch_starts_every_simulation_at_its_own_initial_pose():

@@ -64,19 +64,32 @@ def test_narrower_l_corridor_is_not():
     assert traj.axle_pos[-1, -1, 1] < 0.1  # the tail never got round the corner
 
 
-@pytest.fixture(scope="module")
-def box_climb():
+def _box(relax_t0):
     terrain = build_terrain("box", height=0.24)
     angle = np.radians(45.0)
     prog = operators.make_program(
         operators.BOX, v=0.1, pitch_curvature=angle / 0.15, pitch_start=0.05, pitch_length=0.15,
-        level_start=0.2 + 0.25 / np.sin(angle), relax_t0=17.0, relax_duration=5.0)
+        level_start=0.2 + 0.25 / np.sin(angle), relax_t0=relax_t0, relax_duration=5.0)
     return terrain, _run(terrain, prog, 45.0)
+
+
+@pytest.fixture(scope="module")
+def box_climb():
+    return _box(relax_t0=17.0)  # Fig. 8(b): the operator relaxed the pitch joints at 17-22 s
 
 
 def test_box_of_fig_8b_is_climbed_with_one_adaptation(box_climb):
     terrain, traj = box_climb
     assert _first_success(terrain, traj) is not None
+
+
+def test_box_is_climbed_without_the_adaptation_too(box_climb):
+    """The paper relaxed to unload the joints (Fig. 8(c), next test), not to get over:
+    simulated, the box is climbed without it as well, sooner by about the 5 s the robot
+    stands still while relaxed."""
+    terrain, traj = _box(relax_t0=1e9)
+    without, with_relax = _first_success(terrain, traj), _first_success(*box_climb)
+    assert without is not None and 3.0 < with_relax - without < 7.0
 
 
 def test_summed_joint_effort_drops_at_adaptation(box_climb):
