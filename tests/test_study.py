@@ -335,5 +335,5 @@ def test_embedded_default_study_matches_the_studies_file():
     packaged = (REPO / "sweep" / "default_study.toml").read_bytes()
     assert packaged == (REPO / "studies" / "smoke.toml").read_bytes()
     study = load_default_study()
-    assert study.name == "smoke" and 24 <= len(expand(study)) <= 36
+    assert study.name == "smoke" and len(expand(study)) == 24
     assert study.study_hash == load_study(REPO / "studies" / "smoke.toml").study_hash
