@@ -335,9 +335,13 @@ def _resume(out: Path, new: dict) -> Store:
 
 def _read_chunk(path: Path, columns: list[str] | None) -> pd.DataFrame:
     """A listed chunk's rows. Chunks are written whole (temp file, os.replace), so one
-    that will not parse was damaged afterwards: say which file, not pyarrow's traceback."""
+    that is gone or will not parse was lost or damaged afterwards: say which file, not
+    pyarrow's traceback."""
     import pyarrow  # pandas' Parquet engine; imported here to name its error type
 
+    if not path.is_file():
+        raise StorageError(f"{path.parent}: chunk file {path.name} listed in the manifest is "
+                           f"missing")
     try:
         return pd.read_parquet(path, columns=columns)
     except (pyarrow.ArrowException, OSError) as e:
@@ -353,11 +357,7 @@ def load_results(out_dir: str | os.PathLike, columns: list[str] | None = None) -
     _, chunks, _ = read_manifest(out)
     frames = []
     for entry in chunks.values():
-        path = out / entry["file"]
-        if not path.is_file():
-            raise StorageError(f"{out}: chunk file {entry['file']} listed in the manifest is "
-                               f"missing")
-        frames.append(_read_chunk(path, columns))
+        frames.append(_read_chunk(out / entry["file"], columns))
     if not frames:
         return pd.DataFrame()
     return pd.concat(frames, ignore_index=True)
