@@ -114,6 +114,19 @@ def test_shipped_envelope_files_validate_and_cover_what_the_tables_need():
     assert all(got == ALL_ENVELOPES for got in names.values())  # every envelope, every study
 
 
+@pytest.mark.parametrize("path", ["table2", "table3", "envelope_module_length",
+                                  "envelope_wheel_radius", "envelope_torque", "design_space"])
+def test_shipped_studies_refine_every_boundary_to_10_mm(path):
+    # the resolution; design_space's one-trial step limits stop at 20 mm (its file
+    # says why: neighbouring designs differ by far more than 10 mm)
+    for m in load_envelopes(f"studies/{path}.toml")[1]:
+        if m.kind == "speed":
+            continue
+        coarse_ok = path == "design_space" and m.name.startswith("max_step")
+        assert m.resolution == pytest.approx(0.02 if coarse_ok else 0.01), (path, m.name)
+        assert all(a > b for a, b in zip((m.step,) + m.levels, m.levels)), m.name
+
+
 @pytest.mark.parametrize("path,swept", [
     ("envelope_module_length", {"link_length": (0.06, 0.13)}),  # modules of 0.12-0.26 m
     ("envelope_wheel_radius", {"wheel_radius": (0.03, 0.08)}),
