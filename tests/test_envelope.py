@@ -104,26 +104,28 @@ ALL_ENVELOPES = ["max_trench_width", "max_step_without_riser", "max_step_with_ri
                  "min_l_path_width", "propulsion_speed", "max_stair_rise"]
 
 
+SHIPPED_ENVELOPE_FILES = ("table2", "table3", "envelope_module_length", "envelope_wheel_radius",
+                          "envelope_torque", "design_space")
+
+
 def test_shipped_envelope_files_validate_and_cover_what_the_tables_need():
     names = {path: [m.name for m in load_envelopes(f"studies/{path}.toml")[1]]
-             for path in ("table2", "table3", "envelope_module_length", "envelope_wheel_radius",
-                          "envelope_torque", "design_space")}
+             for path in SHIPPED_ENVELOPE_FILES}
     assert names.pop("table2") == ["propulsion_speed", "max_trench_width", "max_step_without_riser",
                                    "max_step_with_riser", "min_l_path_width"]  # Table II's rows
     assert names.pop("table3") == ["max_step_with_riser", "max_stair_rise"]
     assert all(got == ALL_ENVELOPES for got in names.values())  # every envelope, every study
 
 
-@pytest.mark.parametrize("path", ["table2", "table3", "envelope_module_length",
-                                  "envelope_wheel_radius", "envelope_torque", "design_space"])
+@pytest.mark.parametrize("path", SHIPPED_ENVELOPE_FILES)
 def test_shipped_studies_refine_every_boundary_to_10_mm(path):
     # the issue's resolution; design_space's one-trial step limits stop at 20 mm (its file
     # says why: neighbouring designs differ by far more than 10 mm)
     for m in load_envelopes(f"studies/{path}.toml")[1]:
         if m.kind == "speed":
             continue
-        coarse_ok = path == "design_space" and m.name.startswith("max_step")
-        assert m.resolution == pytest.approx(0.02 if coarse_ok else 0.01), (path, m.name)
+        one_trial_step = path == "design_space" and m.name.startswith("max_step")
+        assert m.resolution == pytest.approx(0.02 if one_trial_step else 0.01), (path, m.name)
         assert all(a > b for a, b in zip((m.step,) + m.levels, m.levels)), m.name
 
 
