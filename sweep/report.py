@@ -140,6 +140,7 @@ def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> 
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.patches import Patch
 
     written = []
     hardware = paper_figures()["table_ii_mobility"]  # Table II, measured on the Table I design
@@ -201,11 +202,17 @@ def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> 
                           rotation=45)
             ax.set_yticks(range(len(grid.index)), [f"{c:.3g}" for c in grid.index])
             ka, kb = a.split(".", 1)[1], b.split(".", 1)[1]
+            handles = []
             if ka in DESIGN_DEFAULTS and kb in DESIGN_DEFAULTS:  # the grid cell nearest it
-                ax.plot([np.abs(grid.columns - DESIGN_DEFAULTS[kb]).argmin()],
-                        [np.abs(grid.index - DESIGN_DEFAULTS[ka]).argmin()], "r*", ms=12,
-                        label="T2 Snake-3 (Table I)")
-                ax.legend(loc="upper left", fontsize=7)
+                handles += ax.plot([np.abs(grid.columns - DESIGN_DEFAULTS[kb]).argmin()],
+                                   [np.abs(grid.index - DESIGN_DEFAULTS[ka]).argmin()], "r*",
+                                   ms=12, label="T2 Snake-3 (Table I)")
+            if np.isnan(grid.values).any():  # imshow leaves NaN cells blank
+                handles.append(Patch(facecolor="white", edgecolor="0.6",
+                                     label="blank: no value succeeded"))
+            if handles:  # below the axes: inside them it hid cells
+                ax.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.3),
+                          ncol=2, fontsize=7)
             ax.set_xlabel(kb)
             ax.set_ylabel(ka)
             if held:
