@@ -1,6 +1,6 @@
 """Scripted operators: (program, t, obs) -> Command, as data so that they vmap.
 
-A ``Program`` is a pytree of parameters plus an integer ``kind`` chosen with lax.switch.
+A ``Script`` is a pytree of parameters plus an integer ``kind`` chosen with lax.switch.
 Head distances are commanded ones, ``d = v (t - t_start)``: an adaptation that stops the
 wheels (FTLParams.adapt_speed_scale = 0) delays the robot but not the script. One step
 closes the loop: BOX with a finite ``level_height`` levels the head off only once the
@@ -20,7 +20,7 @@ STRAIGHT, TURN, L_CORRIDOR, BOX = 0, 1, 2, 3
 
 
 @pytree_dataclass
-class Program:
+class Script:
     kind: jax.Array  # int: STRAIGHT, TURN, L_CORRIDOR or BOX
     v: jax.Array  # propulsion speed once started [m/s]
     t_start: jax.Array  # time the robot starts driving [s]
@@ -37,7 +37,7 @@ class Program:
     relax_duration: jax.Array  # how long they stay relaxed (Fig. 8(b): 5 s) [s]
 
 
-def make_program(kind: int = STRAIGHT, v=0.1, **overrides) -> Program:
+def make_program(kind: int = STRAIGHT, v=0.1, **overrides) -> Script:
     """A program with harmless defaults (no turn, no pitch, no relaxation)."""
     f = lambda x: jnp.asarray(x, dtype=jnp.result_type(float))  # noqa: E731
     kw = dict(kind=jnp.asarray(kind, jnp.int32), v=f(v), t_start=f(0.0), Psi=f(0.0),
@@ -45,23 +45,23 @@ def make_program(kind: int = STRAIGHT, v=0.1, **overrides) -> Program:
               pitch_curvature=f(0.0), pitch_start=f(0.0), pitch_length=f(0.0),
               level_start=f(jnp.inf), level_height=f(-jnp.inf), relax_t0=f(jnp.inf), relax_duration=f(0.0))
     kw.update({k: (jnp.asarray(x) if k == "kind" else f(x)) for k, x in overrides.items()})
-    return Program(**kw)
+    return Script(**kw)
 
 
 def _window(d, start, length):
     return (d >= start) & (d < start + length)
 
 
-def _straight(p: Program, d, t, obs, rise):
+def _straight(p: Script, d, t, obs, rise):
     return jnp.zeros_like(d), jnp.zeros_like(d), jnp.asarray(False)
 
 
-def _turn(p: Program, d, t, obs, rise):
+def _turn(p: Script, d, t, obs, rise):
     ky = jnp.where(_window(d, p.turn_start, p.turn_length), p.turn_curvature, 0.0)
     return ky, jnp.zeros_like(d), jnp.asarray(False)
 
 
-def _l_corridor(p: Program, d, t, obs, rise):
+def _l_corridor(p: Script, d, t, obs, rise):
     """Straight, a 90 deg left turn of radius R = 1/|turn_curvature|, straight."""
     kappa = jnp.abs(p.turn_curvature)
     arc = 0.5 * jnp.pi / jnp.maximum(kappa, 1e-9)
@@ -69,7 +69,7 @@ def _l_corridor(p: Program, d, t, obs, rise):
         jnp.asarray(False)
 
 
-def _box(p: Program, d, t, obs, rise):
+def _box(p: Script, d, t, obs, rise):
     """Pitch the head up before the box, level it on top; relax pitch joints once.
 
     Open loop, the level-off is the window [level_start, + pitch_length). Closed loop
@@ -84,7 +84,7 @@ def _box(p: Program, d, t, obs, rise):
     return jnp.zeros_like(d), kp, _window(t, p.relax_t0, p.relax_duration)
 
 
-def program_command(prog: Program, t, obs: Observation, rise=0.0) -> Command:
+def program_command(prog: Script, t, obs: Observation, rise=0.0) -> Command:
     """The operator's command at time t; n comes from the observation's shapes. `rise`:
     the current curve's head pitch-up angle (curve.head_rise) [rad], for BOX closed loop."""
     n = obs.phi.shape[-1]
@@ -102,7 +102,7 @@ def program_command(prog: Program, t, obs: Observation, rise=0.0) -> Command:
 @pytree_dataclass
 class ControllerParams:
     ftl: FTLParams
-    program: Program
+    program: Script
 
 
 def controller_step(params: ControllerParams, state: FTLState, obs: Observation):

@@ -4,25 +4,69 @@
               [--seed S] [--chunk-size N] [--cluster ray [--address ADDR]]
     sweep validate STUDY
     sweep envelope FILE [--out DIR] [--backend mjx|mujoco]
-    sweep report OUT
+    sweep report OUT [--note TEXT]
     sweep replay OUT --episode ID [--rrd FILE] [--video FILE.mp4]
     sweep contacts OUT EPISODE [EPISODE ...] [--window S]
     sweep bench [STUDY] [--mjx-batches 1024,4096] [--native-batch 64]
 
-With no STUDY, `run` runs the embedded default study (studies/smoke.toml).
+With no STUDY, `run` runs the embedded default study (studies/smoke.toml); on a folder
+that already holds all of it, it says so and runs nothing. `report` of a run folder gives
+the success rate and outcome counts per swept parameter value.
 Exit status: 0 done, 2 bad input (study file, output folder), 1 anything else.
 """
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib.abc
+import importlib.machinery
+import io
 import os
 import sys
 
 EXIT_BAD_INPUT = 2
+# printed by mujoco.mjx on import when warp-lang, an optional GPU backend not used here,
+# is not installed
+WARP_LINES = ("Failed to import warp:", "Failed to import mujoco_warp:")
+
+
+class QuietImport(importlib.abc.MetaPathFinder):
+    """Imports module `name` with the stdout lines that start with one of `drop` left out;
+    everything else it prints is passed on."""
+
+    def __init__(self, name: str, drop: tuple[str, ...]):
+        self.name, self.drop = name, drop
+
+    def find_spec(self, name, path, target=None):
+        if name != self.name:
+            return None
+        spec = importlib.machinery.PathFinder.find_spec(name, path, target)
+        if spec is None or spec.loader is None:
+            return spec
+        run = spec.loader.exec_module
+
+        def exec_module(module):
+            caught = io.StringIO()
+            try:
+                with contextlib.redirect_stdout(caught):
+                    run(module)
+            finally:
+                sys.stdout.write("".join(line for line in caught.getvalue().splitlines(True)
+                                         if not line.startswith(self.drop)))
+        spec.loader.exec_module = exec_module
+        return spec
+
+
+def quiet_warp() -> None:
+    """Silence WARP_LINES for this process's import of mujoco.mjx (once is enough)."""
+    name = "mujoco.mjx.warp"
+    if name not in sys.modules and \
+            not any(isinstance(f, QuietImport) and f.name == name for f in sys.meta_path):
+        sys.meta_path.insert(0, QuietImport(name, WARP_LINES))
 
 
 def _load(path: str | None, seed: int | None):
-    from sweep.study import load_default_study, load_study, study_from_spec
+    from sweep.study.load import load_default_study, load_study, study_from_spec
 
     study = load_default_study() if path is None else load_study(path)
     if seed is not None:  # rebuild from the canonical spec with the other seed
@@ -45,17 +89,17 @@ def _run(args: argparse.Namespace) -> int:
     study = _load(args.study, args.seed)  # validation first: a bad study touches nothing
     execute = device = None
     if args.cluster == "ray":  # Ray starts before this process uses JAX
-        from sweep.cluster import Cluster, executor, resolve
+        from sweep.run.cluster import Cluster, executor, resolve
 
         cluster, args.backend, device = resolve(
             Cluster(args.address, args.gpus_per_task, args.cpus_per_task), args.backend)
         execute = executor(cluster)
-    args.backend = args.backend or "mjx"
+    _pick_backend(args)
     if args.backend == "mujoco":
         os.environ.setdefault("JAX_PLATFORMS", "cpu")
     from tqdm import tqdm
 
-    from sweep.runner import run_study
+    from sweep.run.runner import run_study
 
     out = args.out or os.path.join("results", "runs", study.name)
     total = len(study.instances) * study.trials
@@ -67,19 +111,33 @@ def _run(args: argparse.Namespace) -> int:
                            limit=args.limit, chunk_size=args.chunk_size, progress=bar.update,
                            execute=execute, device=device)
     outcomes = ", ".join(f"{k} {v}" for k, v in sorted(result["outcomes"].items()))
+    if result["ran"] == 0:
+        print(f"{result['out']}: finished, nothing to run: {result['episodes']} episodes of "
+              f"study {study.name!r} stored: {outcomes}; results in {result['out']} (a summary: "
+              f"sweep report {result['out']}; --force runs it again)")
+        return 0
     print(f"{result['episodes']} episodes ({result['ran']} run now) in {result['wall_s']:.1f} s "
           f"on {result['device']}: {outcomes}; results in {result['out']}")
     return 0
 
 
+def _pick_backend(args: argparse.Namespace) -> None:
+    """No --backend: the one that runs fastest on this machine, said on stderr."""
+    if args.backend is None:
+        from sweep.run.runner import machine_backend
+
+        args.backend, why = machine_backend()
+        print(f"backend: {args.backend} ({why}; --backend to choose)", file=sys.stderr)
+
+
 def _envelope(args: argparse.Namespace) -> int:
-    from sweep.envelope import load_envelopes, run_envelopes
-    from sweep.runner import run_study
+    from sweep.analysis.envelope import load_envelopes, run_envelopes
+    from sweep.run.runner import run_study
 
     _, metrics = load_envelopes(args.file)  # validates every metric's study before any run
     only = args.only.split(",") if args.only else None
     if args.plan:
-        from sweep.envelope_plan import plan
+        from sweep.analysis.plan import plan
 
         table = plan(args.file, only, args.out, metrics)  # with --out: what is stored there too
         print(table.to_string(index=False))
@@ -91,6 +149,7 @@ def _envelope(args: argparse.Namespace) -> int:
                   f"{int(table.complete.sum())} of {len(table)} metrics complete")
         return 0
     out = args.out or os.path.join("results", "runs", os.path.splitext(os.path.basename(args.file))[0])
+    _pick_backend(args)
 
     def run(study, folder):
         r = run_study(study, folder, backend=args.backend, resume=True, chunk_size=args.chunk_size)
@@ -104,7 +163,7 @@ def _envelope(args: argparse.Namespace) -> int:
 
 
 def _report(args: argparse.Namespace) -> int:
-    from sweep.report import write_report
+    from sweep.analysis.report import write_report
 
     for path in write_report(args.out, args.note or ""):
         print(path)
@@ -112,14 +171,19 @@ def _report(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    from sweep import __version__
+
+    quiet_warp()
     parser = argparse.ArgumentParser(prog="sweep", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run (or resume) a study")
     run.add_argument("study", nargs="?", help="study TOML file (default: the embedded smoke study)")
     run.add_argument("--out", help="output folder (default: results/runs/<study name>)")
     run.add_argument("--backend", choices=("mjx", "mujoco"),
-                     help="default mjx; with --cluster ray: mjx if the cluster has GPUs, else mujoco")
+                     help="default: mjx where JAX sees an accelerator, else mujoco (native, every "
+                          "core); with --cluster ray: mjx if the cluster has GPUs, else mujoco")
     mode = run.add_mutually_exclusive_group()
     mode.add_argument("--resume", action="store_true", help="skip chunks already stored")
     mode.add_argument("--force", action="store_true", help="delete earlier results first")
@@ -140,34 +204,37 @@ def main(argv: list[str] | None = None) -> int:
     env = sub.add_parser("envelope", help="success boundaries of an envelope file (coarse + fine)")
     env.add_argument("file")
     env.add_argument("--out")
-    env.add_argument("--backend", choices=("mjx", "mujoco"), default="mjx")
+    env.add_argument("--backend", choices=("mjx", "mujoco"),
+                     help="default: mjx where JAX sees an accelerator, else mujoco")
     env.add_argument("--chunk-size", type=int)
     env.add_argument("--only", help="comma-separated metric names: run just these")
     env.add_argument("--plan", action="store_true",
                      help="print the episodes each metric needs at most (and, with --out, how many "
                           "are stored there and which metrics are complete); run nothing")
     env.set_defaults(func=_envelope)
-    rep = sub.add_parser("report", help="tables II/III and envelope plots from OUT/envelopes.csv")
+    rep = sub.add_parser("report", help="an envelope folder's tables II/III and plots (from "
+                         "OUT/envelopes.csv), or a run folder's success per swept value")
     rep.add_argument("out")
     rep.add_argument("--note", help="provenance line for the tables (command, backend, device, date)")
     rep.set_defaults(func=_report)
-    from sweep.replay import add_replay_parser
+    from sweep.tools.replay import add_replay_parser
 
     add_replay_parser(sub)
-    from sweep.contacts import add_contacts_parser
+    from sweep.tools.contacts import add_contacts_parser
 
     add_contacts_parser(sub)
     bench = sub.add_parser("bench", help="MJX against native MuJoCo on one study (prints a table)",
                            add_help=False)
     bench.add_argument("rest", nargs=argparse.REMAINDER)
-    bench.set_defaults(func=lambda a: __import__("sweep.bench", fromlist=["main"]).main(a.rest))
+    bench.set_defaults(func=lambda a: __import__("sweep.tools.bench", fromlist=["main"]).main(a.rest))
     args = parser.parse_args(argv)
-    from sweep.storage import StorageError
-    from sweep.study import StudyError
+    from sweep.analysis.run_report import ReportError
+    from sweep.run.storage import StorageError
+    from sweep.study.load import StudyError
 
     try:
         return int(args.func(args))
-    except (StudyError, StorageError) as e:
+    except (StudyError, StorageError, ReportError) as e:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
 

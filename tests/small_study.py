@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from sweep.toml_write import dumps
+from toml_text import dumps
 
 
 def small_study(name: str, seed: int, terrain: dict[str, Any], *, trials: int = 1,

@@ -1,0 +1,74 @@
+"""Every stored result still reproduces: a few stored episodes of each metric of each study
+folder under results/, re-simulated from the stored study spec by today's code on the
+native backend (the one that stored them), give the stored outcome and metrics."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from sweep.run.runner import execute_local
+from sweep.run.storage import MANIFEST, load_results, plan_chunks, read_manifest
+from sweep.study.load import episodes, study_from_spec
+
+RESULTS = Path(__file__).resolve().parents[2] / "results"
+PER_METRIC = 2  # the shortest stored episode of each of this many outcomes
+# A chunk's batch shape changes the float32 rounding of the batched JAX tick, and contact-
+# rich episodes amplify it (docs/modelling.md, "Replay and batch shape"): re-run alone, a
+# stored FTL episode lands within these of its stored metrics (shift episodes: exactly);
+# a peak torque is a one-tick maximum, the noisiest of them. The outcome must be the
+# stored one.
+TOLERANCE = {"t_end": 0.1, "progress": 0.005, "peak_joint_torque_ratio": 0.25,
+             "peak_wheel_torque_ratio": 0.5}
+ENERGY_RTOL = 0.1
+
+
+def _metric_folders() -> dict[str, list[Path]]:
+    """results/<study>[/<metric>] -> its pass folders (each holding a manifest)."""
+    out: dict[str, list[Path]] = {}
+    for root, _, files in sorted(os.walk(RESULTS)):
+        if MANIFEST in files or "manifest.jsonl" in files:
+            rel = Path(root).relative_to(RESULTS)
+            key = "/".join(rel.parts[:2]) if len(rel.parts) > 1 else rel.parts[0]
+            out.setdefault(key, []).append(Path(root))
+    return out
+
+
+def _sample(folders: list[Path]) -> list[tuple[Path, str]]:
+    """(pass folder, episode id): the shortest episode of the first PER_METRIC outcomes
+    (by their shortest t_end), so each metric is checked on its cheapest episodes."""
+    frames = [load_results(f, columns=["episode_id", "outcome", "t_end"]).assign(folder=str(f))
+              for f in folders]
+    df = pd.concat(frames, ignore_index=True).sort_values(["t_end", "episode_id"])
+    first = df.drop_duplicates("outcome").head(PER_METRIC)
+    return [(Path(r.folder), r.episode_id) for r in first.itertuples()]
+
+
+FOLDERS = _metric_folders()
+
+
+def test_every_study_folder_is_sampled():
+    studies = {k.split("/")[0] for k in FOLDERS}
+    assert {"table2", "table3", "envelope_module_length", "envelope_wheel_radius",
+            "envelope_torque", "design_space", "stairs_iso"} <= studies
+
+
+@pytest.mark.parametrize("metric", sorted(FOLDERS))
+def test_stored_episodes_reproduce(metric):
+    for folder, episode_id in _sample(FOLDERS[metric]):
+        header, _, _ = read_manifest(folder)
+        assert header["backend"] == "mujoco"
+        study = study_from_spec(header["spec"], str(folder))
+        assert study.study_hash == header["study_hash"]
+        ep = [e for e in episodes(study) if e.episode_id == episode_id]
+        assert ep, f"{folder}: today's study plans no episode {episode_id}"
+        stored = load_results(folder).set_index("episode_id").loc[episode_id]
+        [(_, row)] = execute_local(study, plan_chunks(ep, 1), "mujoco", 0)
+        row = row.iloc[0]
+        assert row["outcome"] == stored["outcome"], (folder, episode_id, row["reason"])
+        for k, atol in TOLERANCE.items():
+            assert abs(row[k] - stored[k]) <= atol, (folder, episode_id, k, row[k], stored[k])
+        assert np.isclose(row["energy"], stored["energy"], rtol=ENERGY_RTOL), (folder, episode_id)
