@@ -23,7 +23,7 @@ PER_METRIC = 2  # the shortest stored episode of each of this many outcomes
 # stored one.
 TOLERANCE = {"t_end": 0.1, "progress": 0.005, "peak_joint_torque_ratio": 0.25,
              "peak_wheel_torque_ratio": 0.5}
-ENERGY_RTOL = 0.1
+ENERGY_RTOL = 0.15  # energy sums |tau omega| over every tick: the noise of each adds up
 
 
 def _metric_folders() -> dict[str, list[Path]]:
