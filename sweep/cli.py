@@ -1,9 +1,9 @@
 """The `sweep` command line: validate and run studies.
 
-    sweep run [STUDY] [--out DIR] [--backend mjx|mujoco] [--resume | --force] [--limit N]
+    sweep run [STUDY] [--out DIR] [--backend mjx|mujoco|warp] [--resume | --force] [--limit N]
               [--seed S] [--chunk-size N] [--cluster ray [--address ADDR]]
     sweep validate STUDY
-    sweep envelope FILE [--out DIR] [--backend mjx|mujoco]
+    sweep envelope FILE [--out DIR] [--backend mjx|mujoco|warp]
     sweep report OUT [--note TEXT]
     sweep replay OUT --episode ID [--rrd FILE] [--video FILE.mp4]
     sweep contacts OUT EPISODE [EPISODE ...] [--window S]
@@ -25,6 +25,7 @@ import os
 import sys
 
 EXIT_BAD_INPUT = 2
+BACKENDS = ("mjx", "mujoco", "warp")  # as sweep.run.runner.BACKENDS (imported late: JAX)
 # printed by mujoco.mjx on import when warp-lang, an optional GPU backend not used here,
 # is not installed
 WARP_LINES = ("Failed to import warp:", "Failed to import mujoco_warp:")
@@ -121,13 +122,23 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+class BackendMissing(RuntimeError):
+    """The chosen backend's optional package is not installed."""
+
+
 def _pick_backend(args: argparse.Namespace) -> None:
-    """No --backend: the one that runs fastest on this machine, said on stderr."""
+    """No --backend: the one that runs fastest on this machine, said on stderr. A backend
+    whose package is missing fails here, before anything is compiled."""
     if args.backend is None:
         from sweep.run.runner import machine_backend
 
         args.backend, why = machine_backend()
         print(f"backend: {args.backend} ({why}; --backend to choose)", file=sys.stderr)
+    if args.backend == "warp":
+        from sweep.sim.backends.warp import warp_available
+
+        if not warp_available():
+            raise BackendMissing("--backend warp needs warp-lang: pip install -e '.[warp]'")
 
 
 def _envelope(args: argparse.Namespace) -> int:
@@ -181,7 +192,7 @@ def main(argv: list[str] | None = None) -> int:
     run = sub.add_parser("run", help="run (or resume) a study")
     run.add_argument("study", nargs="?", help="study TOML file (default: the embedded smoke study)")
     run.add_argument("--out", help="output folder (default: results/runs/<study name>)")
-    run.add_argument("--backend", choices=("mjx", "mujoco"),
+    run.add_argument("--backend", choices=BACKENDS,
                      help="default: mjx where JAX sees an accelerator, else mujoco (native, every "
                           "core); with --cluster ray: mjx if the cluster has GPUs, else mujoco")
     mode = run.add_mutually_exclusive_group()
@@ -204,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     env = sub.add_parser("envelope", help="success boundaries of an envelope file (coarse + fine)")
     env.add_argument("file")
     env.add_argument("--out")
-    env.add_argument("--backend", choices=("mjx", "mujoco"),
+    env.add_argument("--backend", choices=BACKENDS,
                      help="default: mjx where JAX sees an accelerator, else mujoco")
     env.add_argument("--chunk-size", type=int)
     env.add_argument("--only", help="comma-separated metric names: run just these")
@@ -234,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
 
     try:
         return int(args.func(args))
-    except (StudyError, StorageError, ReportError) as e:
+    except (StudyError, StorageError, ReportError, BackendMissing) as e:
         print(f"error: {e}", file=sys.stderr)
         return EXIT_BAD_INPUT
 

@@ -234,3 +234,10 @@ def test_without_a_backend_the_machine_picks_it_and_says_which(tmp_path, capsys)
     assert f"backend: {want} (" in capsys.readouterr().err
     header, _, _ = read_manifest(out)
     assert header["backend"] == want
+
+
+def test_the_cli_offers_every_backend_the_runner_has():
+    from sweep import cli
+    from sweep.run import runner
+
+    assert cli.BACKENDS == runner.BACKENDS

@@ -26,7 +26,8 @@ from sweep.sim.metrics import Metrics, summary
 from sweep.run.storage import Chunk, open_store, plan_chunks
 from sweep.study.load import Study
 
-BACKENDS = ("mjx", "mujoco")
+BACKENDS = ("mjx", "mujoco", "warp")
+GPU_BACKENDS = ("mjx", "warp")  # JAX programs: padded to the device count, sharded
 
 
 def rows(chunk: Chunk, metrics: Metrics) -> pd.DataFrame:
@@ -79,6 +80,36 @@ class MjxRunner:
         return jax.tree.map(np.asarray, self._cache[cache_key](model, group.params))
 
 
+class WarpRunner:
+    """Compiles one MuJoCo Warp program per (group, chunk shape, buffer sizes) and reuses
+    it. A chunk whose contacts or constraint rows overflow the buffers is run again with
+    both doubled (never with contacts dropped), up to `GROWTHS` times, then it fails."""
+
+    GROWTHS = 3
+
+    def __init__(self, nconmax: int | None = None, njmax: int | None = None) -> None:
+        self._cache: dict[tuple, Callable] = {}
+        self.sizes = (nconmax, njmax)  # per world; None: warp_stack's from the scene
+
+    def __call__(self, group: Group, key: tuple) -> Metrics:
+        from sweep.sim.backends.warp import CapacityError, sharded_rollout
+        from sweep.sim.warp_stack import stack_models
+
+        models = [s.model for s in group.scenes]
+        model, init, layout = stack_models(models, *self.sizes)
+        for growth in range(self.GROWTHS + 1):
+            cache_key = key + (layout.key(),)
+            if cache_key not in self._cache:
+                self._cache[cache_key] = sharded_rollout(group.program, group.substeps, layout)
+            try:
+                return jax.tree.map(np.asarray, self._cache[cache_key](model, init, group.params))
+            except CapacityError:
+                if growth == self.GROWTHS:
+                    raise
+                model, init, layout = stack_models(models, 2 * layout.nconmax, 2 * layout.njmax)
+        raise AssertionError("unreachable")
+
+
 def machine_backend() -> tuple[str, str]:
     """(the backend that runs fastest here, why): MJX where JAX sees an accelerator, native
     MuJoCo on every core otherwise (MJX on a CPU is many times slower than native)."""
@@ -106,7 +137,7 @@ def device_name(backend: str) -> str:
 def padded(size: int, backend: str) -> int:
     """The batch a chunk of `size` runs as: on mjx a multiple of the device count (the
     sharding splits it evenly; extra rows repeat the last episode), on mujoco unpadded (0)."""
-    return size + (-size) % max(1, jax.local_device_count()) if backend == "mjx" else 0
+    return size + (-size) % max(1, jax.local_device_count()) if backend in GPU_BACKENDS else 0
 
 
 def out_of_memory(e: BaseException) -> bool:
@@ -125,7 +156,7 @@ class ChunkRunner:
         self.study, self.backend, self.pad, self.nthread = study, backend, pad, nthread
         self.log = log or (lambda msg: print(msg, file=sys.stderr))
         self.fits: int | None = None  # the largest piece known to fit, once one did not
-        self._mjx = MjxRunner() if backend == "mjx" else None
+        self._jax = {"mjx": MjxRunner, "warp": WarpRunner}.get(backend, lambda: None)()
 
     def _run(self, chunk: Chunk, pad: int, group: Group | None = None) -> Metrics:
         if group is None:
@@ -133,7 +164,7 @@ class ChunkRunner:
         if self.backend == "mujoco":
             from sweep.sim.backends.native import run_group
             return run_group(group, nthread=self.nthread)
-        return self._mjx(group, (chunk.group, pad))
+        return self._jax(group, (chunk.group, pad))
 
     def __call__(self, chunk: Chunk, built: Group | None = None) -> Metrics:
         """Run a chunk; `built` is the chunk already built at this runner's pad (it is used
