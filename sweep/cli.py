@@ -8,6 +8,7 @@
     sweep replay OUT --episode ID [--rrd FILE] [--video FILE.mp4]
     sweep contacts OUT EPISODE [EPISODE ...] [--window S]
     sweep bench [STUDY] [--mjx-batches 1024,4096] [--native-batch 64]
+    sweep bench --mix N [--backends mujoco,mjx,warp] [--only METRIC,...]
 
 With no STUDY, `run` runs the embedded default study (studies/smoke.toml); on a folder
 that already holds all of it, it says so and runs nothing. `report` of a run folder gives
@@ -185,6 +186,11 @@ def main(argv: list[str] | None = None) -> int:
     from sweep import __version__
 
     quiet_warp()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["bench"]:  # the bench parses its own options (--help, --mix, ...)
+        from sweep.tools.bench import main as bench_main
+
+        return bench_main(argv[1:])
     parser = argparse.ArgumentParser(prog="sweep", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")

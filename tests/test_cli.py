@@ -241,3 +241,9 @@ def test_the_cli_offers_every_backend_the_runner_has():
     from sweep.run import runner
 
     assert cli.BACKENDS == runner.BACKENDS
+
+
+def test_sweep_bench_takes_its_own_options(capsys):
+    with pytest.raises(SystemExit) as done:
+        main(["bench", "--help"])
+    assert done.value.code == 0 and "--mix" in capsys.readouterr().out

@@ -17,8 +17,8 @@ if TYPE_CHECKING:
 
 def on_host():
     """Build episodes with JAX on the CPU: their params are ~40 small arrays an episode,
-    and on a GPU host each would otherwise be its own transfer to the accelerator (the
-    bench's 4,096-episode build took 126 s on an H200 host)."""
+    and on a GPU host each would otherwise be its own transfer to the accelerator
+    (results/bench/NOTES.md has what that cost)."""
     return jax.default_device(jax.devices("cpu")[0])
 
 

@@ -196,8 +196,7 @@ def execute_local(study: Study, chunks: list[Chunk], backend: str, pad: int,
                   log: Callable[[str], None] | None = None) -> Iterator[tuple[Chunk, pd.DataFrame]]:
     """Run chunks one after the other in this process, yielding each one's rows. On the
     native backend the next chunk is built on a second thread while this one steps
-    (mujoco.batch steps without the GIL; building 256 trench episodes took 2.0 s beside
-    their 13.6 s run on the 16-core GPU host)."""
+    (mujoco.batch steps without the GIL, so the build hides behind the physics)."""
     runner = ChunkRunner(study, backend, pad, log)
     if backend != "mujoco" or len(chunks) < 2:
         for chunk in chunks:

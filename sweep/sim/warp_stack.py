@@ -207,6 +207,13 @@ def _check_static(puts: Sequence[mjx.Model]) -> None:
                     f"MuJoCo Warp compiles it into the program, it cannot vary per world")
 
 
+def quiet_warp() -> None:
+    """Warp prints a line per kernel module it loads unless told otherwise."""
+    import warp
+
+    warp.config.quiet = True
+
+
 def stack_models(models: Sequence[mujoco.MjModel], nconmax: int | None = None,
                  njmax: int | None = None) -> tuple[mjx.Model, InitState, WarpLayout]:
     """(batched warp model, per-instance initial state, layout) for models compiled from
@@ -214,6 +221,7 @@ def stack_models(models: Sequence[mujoco.MjModel], nconmax: int | None = None,
     cannot take per-world values."""
     if not models:
         raise ValueError("no models to stack")
+    quiet_warp()
     if any(_sleep_enabled(m) for m in models):
         raise UnbatchableFieldError("sleep is enabled: MuJoCo Warp's sleep test reads "
                                     "dof_length, which it cannot batch")

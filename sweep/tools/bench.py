@@ -8,6 +8,10 @@ episodes/s, physics steps/s, compile time, peak device memory per episode, the
 controller's share of a control tick, and the outcome agreement with native MuJoCo; the
 JSON lines (--json) add the host-side model build time (build_s). Each MJX batch runs
 twice, a warm-up call and the timed one (results/bench/NOTES.md says why).
+
+With --mix N it runs instead a seeded mix of N real sweep episodes from every metric of
+studies/design_space.toml on each of --backends (sweep.tools.bench_mix says what it
+measures), one row per backend.
 """
 from __future__ import annotations
 
@@ -169,14 +173,31 @@ def main(argv: list[str] | None = None) -> int:
                    help="MJX batch sizes; each runs twice (warm-up, then timed)")
     p.add_argument("--native-batch", type=int, default=64)
     p.add_argument("--threads", type=int, default=os.cpu_count())
-    p.add_argument("--json", help="append each row as a JSON line to this file")
+    p.add_argument("--json", nargs="?", const="",
+                   help="append each row as a JSON line to this file (no PATH: "
+                        "results/bench/mix.jsonl with --mix, else results/bench/bench.jsonl)")
     p.add_argument("--physics-batches", default="", help="time bare mjx.step at these batches")
     p.add_argument("--physics-steps", type=int, default=200, help="steps of the bare-step timing")
     p.add_argument("--physics-settle", type=int, default=0,
                    help="untimed steps before the bare-step timing (contacts then active)")
-    p.add_argument("--duration", type=float, help="override the study's episode duration [s]")
+    p.add_argument("--duration", type=float,
+                   help="override the study's episode duration [s] (--mix: cap every episode)")
     p.add_argument("--iterations", type=int, help="override the solver (and line search) iterations")
+    mix = p.add_argument_group("the mix (--mix)")
+    mix.add_argument("--mix", type=int, metavar="N",
+                     help="bench N episodes drawn from every design-space metric instead")
+    mix.add_argument("--backends", default="mujoco,mjx,warp",
+                     help="backends the mix runs on (mujoco runs first, on --threads cores)")
+    mix.add_argument("--chunk-size", type=int, help="episodes per chunk (default: by backend)")
+    mix.add_argument("--seed", type=int, default=0, help="the mix's draw")
+    mix.add_argument("--mix-file", help="envelope file to draw from (default: "
+                     "studies/design_space.toml)")
+    mix.add_argument("--only", help="comma-separated metrics: just their share of the mix")
     args = p.parse_args(argv)
+    if args.mix is not None:
+        return _mix(args)
+    if args.json == "":
+        args.json = os.path.join("results", "bench", "bench.jsonl")
     study = load_study(args.study)
     if args.duration:
         study = dataclasses.replace(study, duration=args.duration)
@@ -199,6 +220,32 @@ def main(argv: list[str] | None = None) -> int:
     for n in [int(x) for x in args.mjx_batches.split(",") if x and int(x) > 0]:
         emit(bench_mjx(study, n))
     print(table(rows))
+    return 0
+
+
+def _mix(args: argparse.Namespace) -> int:
+    from sweep.run.runner import BACKENDS
+    from sweep.tools.bench_mix import DESIGN_SPACE, bench_mix, mix, table as mix_table
+
+    backends = [b for b in args.backends.split(",") if b]
+    unknown = set(backends) - set(BACKENDS)
+    if unknown or not backends or args.mix < 1:
+        print(f"error: --mix needs N >= 1 and --backends from {','.join(BACKENDS)}",
+              file=sys.stderr)
+        return 2
+    if args.iterations:
+        print("error: --iterations is not an option of --mix", file=sys.stderr)
+        return 2
+    json_path = os.path.join("results", "bench", "mix.jsonl") if args.json == "" else args.json
+    source, only = args.mix_file or DESIGN_SPACE, args.only.split(",") if args.only else None
+    try:  # the draw alone first (its studies are cached for the run)
+        mix(args.mix, args.seed, source, args.duration, only)
+    except ValueError as e:  # more episodes than a metric has, or an unknown metric
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    rows = bench_mix(backends, args.mix, args.chunk_size, args.seed, json_path, source,
+                     args.duration, args.threads, only)
+    print(mix_table(rows))
     return 0
 
 

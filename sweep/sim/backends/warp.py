@@ -30,7 +30,7 @@ from mujoco import mjx
 from sweep.sim.backends.mjx import readout
 from sweep.sim.episode import EpisodeParams, Program, begin, tick
 from sweep.sim.metrics import Metrics, Outcome
-from sweep.sim.warp_stack import InitState, WarpLayout, stack_models
+from sweep.sim.warp_stack import InitState, WarpLayout, quiet_warp, stack_models
 
 
 def warp_available() -> bool:
@@ -159,9 +159,7 @@ def sharded_rollout(program: Program, substeps: int, layout: WarpLayout,
     -> Metrics (host arrays), checked by `check_overflow`.
 
     The batch size must be a multiple of the device count (the chunker pads to it)."""
-    import warp
-
-    warp.config.quiet = True  # else every kernel module load is a line on stdout
+    quiet_warp()
     mesh = Mesh(np.asarray(devices or jax.local_devices()), ("episodes",))
     run = functools.partial(_batched_rollout, program, substeps, layout)
     cache: dict = {}
