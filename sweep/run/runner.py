@@ -18,12 +18,12 @@ import numpy as np
 import pandas as pd
 
 from sweep.run.assemble import build_chunk
+from sweep.run.storage import Chunk, open_store, plan_chunks
 from sweep.sim.build import Group
 from sweep.sim.controllers.shift import predicted_feasible
+from sweep.sim.metrics import Metrics, summary
 from sweep.sim.reasons import reasons
 from sweep.study.instances import Episode, terrain_values
-from sweep.sim.metrics import Metrics, summary
-from sweep.run.storage import Chunk, open_store, plan_chunks
 from sweep.study.load import Study
 
 BACKENDS = ("mjx", "mujoco", "warp")
@@ -107,7 +107,6 @@ class WarpRunner:
                 if growth == self.GROWTHS:
                     raise
                 model, init, layout = stack_models(models, 2 * layout.nconmax, 2 * layout.njmax)
-        raise AssertionError("unreachable")
 
 
 def machine_backend() -> tuple[str, str]:
@@ -135,8 +134,9 @@ def device_name(backend: str) -> str:
 
 
 def padded(size: int, backend: str) -> int:
-    """The batch a chunk of `size` runs as: on mjx a multiple of the device count (the
-    sharding splits it evenly; extra rows repeat the last episode), on mujoco unpadded (0)."""
+    """The batch a chunk of `size` runs as: on the JAX backends (mjx, warp) a multiple of
+    the device count (the sharding splits it evenly; extra rows repeat the last episode),
+    on mujoco unpadded (0)."""
     return size + (-size) % max(1, jax.local_device_count()) if backend in GPU_BACKENDS else 0
 
 

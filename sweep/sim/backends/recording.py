@@ -62,13 +62,12 @@ class _Recorder(TickHook):
     """Keeps what a Trace holds, tick by tick, from run_group's loop."""
 
     def __init__(self, group: Group, on_tick: Callable | None) -> None:
-        self.program, self.model = group.program, group.scenes[0].model
+        self.model = group.scenes[0].model
         self.probe_fn = jax.jit(jax.vmap(functools.partial(_probe, group.program)))
         self.on_tick, self.rows, self.row = on_tick, [], {}
         self.probe_data = mujoco.MjData(self.model) if on_tick is not None else None
 
     def start(self, batch: Batch) -> None:
-        self.batch = batch
         self.pose = {name: batch.bind(name) for name in ("time", "qpos", "xpos", "xquat")}
 
     def before_tick(self, params, carry, readout) -> None:
@@ -77,7 +76,6 @@ class _Recorder(TickHook):
 
     def after_tick(self, carry) -> None:
         self.rows.append({**self.row, "state": _first(carry.controller)})
-        self.metrics = carry.metrics
 
     def after_step(self, batch: Batch) -> None:
         if self.on_tick is not None:
