@@ -17,7 +17,7 @@ from controller_jax import shift_machine as sm
 from controller_jax import shift_operator as so
 from controller_jax.pytree import pytree_dataclass
 from controller_jax.shift_descent import descent_forward
-from controller_jax.shift_stairs import highest_riser
+from controller_jax.shift_stairs import highest_riser, sensor_lead
 from controller_jax.types import Control, Geometry, Observation
 
 MAX_STAGES = 16  # given riser heights are padded to this (fixed shape, no retracing)
@@ -32,7 +32,7 @@ class ShiftParams:
     v: jax.Array  # propulsion speed (operator) [m/s]
     t_start: jax.Array  # the operator starts [s]
     t_psi: jax.Array  # duration of one shift (eq. 10) [s]
-    delta_L: jax.Array  # forward travel per up shift (eq. 12) [m]
+    delta_L_slip: jax.Array  # Delta_L's allowance for wheel slip, every shift (III-D) [m]
     trigger_offset: jax.Array  # descent: wheel c this far past the nose (III-E) [m]
     down: jax.Array  # bool: climbing down
     sensed: jax.Array  # bool: operator mode 'sensed' (else 'given')
@@ -72,6 +72,8 @@ class ShiftState:
     n_shifts: jax.Array  # int: shifts completed
     v: jax.Array  # commanded forward speed [m/s]
     head_up: jax.Array  # raise of the head module towards the next riser, 0..1
+    theta: jax.Array  # (n,) module pitches seen last tick [rad] (wheel speeds)
+    s_off: jax.Array  # (n+1,) commanded travel s when each axle last left a tread [m]
 
 
 def n_slots(n_modules: int) -> int:
@@ -86,7 +88,9 @@ def init_state(params: ShiftParams, obs: Observation) -> ShiftState:
     return ShiftState(zi, zi, jnp.zeros(K, f.dtype), jnp.zeros(K, f.dtype),
                       jnp.zeros(K, f.dtype), jnp.zeros(n + 1, jnp.int32),
                       jnp.zeros(n + 1, jnp.int32), jnp.int32(0), so.init_operator(f.dtype),
-                      f, jnp.asarray(obs.t, f.dtype), f, jnp.int32(sm.RUNNING), jnp.int32(0), f, f)
+                      f, jnp.asarray(obs.t, f.dtype), f, jnp.int32(sm.RUNNING), jnp.int32(0), f, f,
+                      sm.module_pitch(obs.head_quat, obs.psi).astype(f.dtype),
+                      jnp.zeros(n + 1, f.dtype))
 
 
 def _wheels(p: ShiftParams, st: ShiftState, obs: Observation, theta):
@@ -186,9 +190,17 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
     op = so.update_drop(op, g1, on_dn[1] & ~head_part & p.down, p.est_tol, p.est_ticks, L)
     start = sm.start_condition(i, ph, jnp.where(p.down, on_dn, on_db), off_db, p.down,
                                jnp.where(p.down, a_dn, a_on)) & running
-    dl_down = jax.vmap(descent_forward, (None, None, None, 0, None, None))(
-        L, r, p.body_below, h, p.trigger_offset, 32)
-    dl = jnp.where(start, jnp.where(p.down, jnp.maximum(p.delta_L, dl_down), p.delta_L), dl)
+    # Down: wheel c may be past the nose when the shift starts (condition 1 held it while
+    # the robot drove on); III-E's clearance is taken from where c really is.
+    s_off = jnp.where(off_count == 1, st.s, st.s_off)
+    past = jnp.maximum(st.s - s_off[jnp.clip(i + 1, 0, n)], 0.0)
+    dl_down = jax.vmap(descent_forward, (None, None, None, 0, 0, None))(
+        L, r, p.body_below, h, p.trigger_offset + past, 32)
+    # Delta_L (eq. 12). Up: the slip allowance (III-D) on top of the lead of wheel a's
+    # sensor, so a ends over its tread. Down: III-E's clearance of the step, at least the
+    # allowance; no more, as wheel a' must stay on a lower tread of L + Delta_a.
+    dl_up = sensor_lead(L, r, h, fk_margin) + p.delta_L_slip
+    dl = jnp.where(start, jnp.where(p.down, jnp.maximum(p.delta_L_slip, dl_down), dl_up), dl)
     ph = jnp.where(start, sm.SHIFTING, ph)
     t0 = jnp.where(start, t, t0)
 
@@ -242,10 +254,15 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
         sm.RUNNING)
     reason = jnp.where(running, verdict, st.reason).astype(jnp.int32)
 
+    # The wheels turn on their modules, which pitch by whole quarter turns in a shift: a
+    # wheel rolls the ground at r (omega + theta_dot) for a joint speed omega, so each one
+    # is asked for v + r theta_dot of its module, and the robot advances at v (eq. 12).
+    theta_dot = sm.sensor_tilt(theta - st.theta.astype(theta.dtype)) / p.dt
+    wheel = (v + r * theta_dot).astype(psi.dtype)
     ctrl = Control(phi=jnp.zeros(n, psi.dtype), psi=psi, relax_yaw=jnp.zeros(n, bool),
                    relax_pitch=jnp.zeros(n - 1, bool),
-                   wheel_speed=jnp.full((n + 1, 2), v, psi.dtype))
+                   wheel_speed=jnp.broadcast_to(wheel[:, None], (n + 1, 2)))
     new_state = ShiftState(i, ph, t0, h, dl, on_count, off_count, stage, op, st.s + v * p.dt,
                            t_event, sat_t, reason, st.n_shifts + jnp.sum(shifted), v,
-                           head_up)
+                           head_up, theta.astype(st.theta.dtype), s_off)
     return new_state, ctrl

@@ -52,6 +52,21 @@ def highest_riser(L, r, body_below):
     return L + jnp.sqrt(jnp.maximum(L**2 - reach**2, 0.0))
 
 
+def sensor_lead(L, r, h, margin):
+    """III-D: how far ahead of wheel a its bottom sensor reads "on the tread" [m].
+
+    The sensor rides on module i, inclined by g / w in the waiting shape, and its ray leans
+    forward with it: a clearance read within ``margin`` of r lands (r + margin) g / w ahead
+    of the axle, so the reading flips while wheel a is still that far short of the nose
+    ("the wheel is determined to exist on the tread surface before it actually touches").
+    Zero where module i is steep (|cos| < 1/2): a_wheel_on then waits for the riser touch
+    of Fig. 6(b) instead of the ray.
+    """
+    g, w, _ = rise_run(L, h)
+    steep = w < 0.5 * L
+    return jnp.where(steep, 0.0, (r + margin) * g / jnp.maximum(w, 1e-9 * L))
+
+
 def climbable(L, r, body_below, h, d_prev):
     """Eq. (11) with the riser range: (ok, margin = d_{j-1} - (L + Delta_a)) [m].
 

@@ -158,3 +158,23 @@ def test_descent_start_end_and_tread_depth():
         end = np.asarray(jax.jit(sd.descent_axles)(L, R, h, 1.0, dl))
         np.testing.assert_allclose(end[2, 0], need, atol=1e-6)
         assert need >= L + float(delta_a(L, R, e, h)) - 1e-6
+
+
+@pytest.mark.parametrize("h", [0.20, 0.255, 0.30])
+def test_sensor_lead_is_where_the_tilted_ray_lands_at_the_on_tread_threshold(h):
+    """The controller's own sensor model (shift_machine): on module i's tilt, the reading
+    whose vertical clearance is r + margin (the last one still taken for a tread) hits the
+    ground riser_reach ahead of the axle; sensor_lead must be that distance."""
+    from controller_jax import shift_machine as sm
+    margin, e = 0.025, 0.023
+    g, w, _ = sg.rise_run(L, h)
+    tilt = jnp.arctan2(g, w)
+    rho = (R + margin) / jnp.cos(tilt) - e  # clearance (rho + e) cos(tilt) = r + margin
+    assert np.isclose(float(sm.clearance(rho, tilt, e)), R + margin)
+    assert np.isclose(float(ss.sensor_lead(L, R, h, margin)), float(sm.riser_reach(rho, tilt, e)))
+
+
+def test_sensor_lead_vanishes_on_level_and_steep_parts():
+    assert float(ss.sensor_lead(L, R, L, 0.025)) == 0.0  # h = L: module i level
+    steep = L + L * np.sin(np.radians(65.0))  # |cos| < 1/2: a_wheel_on takes the riser touch
+    assert float(ss.sensor_lead(L, R, steep, 0.025)) == 0.0

@@ -30,12 +30,16 @@ CASES = {
     # without the head raise the head meets riser 3 before wheel b of riser 2's part (i = 2)
     # is on tread 1 (deadlock, STUCK at ~45 s).
     "e_tread25": (stairs((0.20,) * 3, (0.25,) * 2), 90.0),
+    "f_tall_up": (stairs((0.25,) * 3, (0.35,) * 2), 80.0),
+    "g_tall_down": (stairs((0.25,) * 3, (0.35,) * 2, direction="down"), 80.0),
+    "h_tread25_down": (stairs((0.20,) * 3, (0.25,) * 2, direction="down"), 90.0),
 }
 
 
 # Cases grouped by topology (one mujoco.batch run each; make_batch resets every sim to its
 # own model's start pose, so a group may mix start poses).
-GROUPS = (("a_up", "c_steep", "e_tread25"), ("b_down",), ("d_ten",), ("x_short_tread",))
+GROUPS = (("a_up", "c_steep", "e_tread25", "f_tall_up"), ("b_down", "g_tall_down", "h_tread25_down"),
+          ("d_ten",), ("x_short_tread",))
 
 
 @functools.lru_cache(maxsize=None)
@@ -112,6 +116,26 @@ def test_fig9d_ten_steps(mode):
     result, t, _ = outcome("d_ten", mode)
     print(f"Fig. 9(d) {mode}: {result.name} in {t:.1f} s (hardware: 205 s)")
     assert result == Outcome.SUCCESS
+
+
+# 0.25 m rises on 0.35 m treads, up: wheel a's sensor rides on the part's inclined module
+# (24 deg) and read "tread" with the axle 2 cm short of the nose; the old Delta_L of r/2
+# left the head on the nose, it slid back to the tread below and the tail part stood on the
+# floor (TORQUE_SATURATED at 42 s). Delta_L now adds that sensor lead (III-D).
+# Down: the wheel speeds were joint speeds, so a module pitching by a quarter turn in a
+# shift rolled its wheel back by r theta_dot and the robot advanced 8 of the 12 cm asked;
+# all three parts' inclined modules ended on the noses, every wheel in the air (STUCK). The
+# wheels now cancel their module's pitch rate. 0.20 m on 0.25 m treads down: condition 1
+# held the head part while the part behind it shifted, wheel c drove 3 cm past the nose,
+# and the shift's full Delta_L took wheel a' off the 0.25 m tread (STUCK); III-E's Delta_L
+# is now taken from where wheel c is.
+
+@pytest.mark.parametrize("case", ["f_tall_up", "g_tall_down", "h_tread25_down"])
+@pytest.mark.parametrize("mode", ["given", "sensed"])
+def test_feasible_family_corners(case, mode):
+    terrain, _ = CASES[case]
+    assert predicted_feasible(DESIGN, terrain)
+    assert outcome(case, mode)[0] == Outcome.SUCCESS
 
 
 @pytest.mark.parametrize("mode", ["given", "sensed"])

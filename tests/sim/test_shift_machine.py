@@ -5,6 +5,7 @@ import numpy as np
 
 from controller_jax import shift
 from controller_jax import shift_machine as sm
+from controller_jax.shift_stairs import sensor_lead
 from controller_jax.types import Observation
 from models.robot.design import RobotDesign
 from models.terrain.families import stairs
@@ -52,8 +53,13 @@ def test_up_head_forms_then_waits_for_wheels_a_and_b():
     # debounce: the shift starts on the third consecutive tick with a on the tread
     first = 150 + np.argmax(phases[150:] == sm.SHIFTING)
     assert first == 152
-    # eq. (12): forward speed Delta_L / t_psi during the shift, the operator's v before
-    assert np.isclose(float(out[first][1].wheel_speed[0, 0]), 0.5 * 0.05 / 2.0)
+    # eq. (12): forward speed Delta_L / t_psi during the shift, the operator's v before;
+    # Delta_L is the slip allowance r/2 plus wheel a's sensor lead (III-D) at the part's h
+    h = float(out[first][0].slot_h[0])
+    lead = float(sensor_lead(DESIGN.module_length, DESIGN.wheel_radius, h,
+                             float(p.ground_margin + p.head_clearance)))
+    assert lead > 0.02  # a 0.25 m riser's part leans its sensor ~24 deg forward
+    assert np.isclose(float(out[first][1].wheel_speed[0, 0]), (0.5 * 0.05 + lead) / 2.0)
     assert np.isclose(float(out[140][1].wheel_speed[0, 0]), 0.1)
 
 
@@ -307,3 +313,22 @@ def test_sensed_descent_latches_the_first_drop_seen_below_axle_1():
     # Without the first reading the out-of-range drop forms no part.
     late = run(p, [ground] * 20 + [both] * 100)
     assert int(late[-1][0].slot_phase[0]) == sm.IDLE
+
+
+def test_wheels_cancel_their_modules_pitch_rate():
+    """A wheel rolls the ground at r (omega + theta_dot): each is asked for v + r theta_dot
+    of the module it rides on (axle k < n on module k + 1, the tail axle on module n)."""
+    p = params(stairs(), t_start=0.0)
+    ground = np.full(N + 1, REST)
+    st = shift.init_state(p, obs(0.0, ground))
+    step = jax.jit(shift.shift_step)
+    st, c0 = step(p, st, obs(0.0, ground))
+    psi = np.zeros(N - 1)
+    psi[3] = 0.02  # joint 4 bends by 0.02 rad in one 0.02 s tick: modules 5.. pitch down 1 rad/s
+    st, c1 = step(p, st, obs(0.02, ground, psi))
+    v = float(st.v)
+    theta_dot = np.zeros(N + 1)
+    theta_dot[4:] = -1.0  # axle 4 rides on module 5, axles 5..n on modules 6..n
+    want = v + DESIGN.wheel_radius * theta_dot
+    np.testing.assert_allclose(np.asarray(c1.wheel_speed), np.stack([want, want], 1), atol=1e-5)
+    np.testing.assert_allclose(np.asarray(c0.wheel_speed), float(st.v), atol=1e-6)

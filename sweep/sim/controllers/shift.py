@@ -27,10 +27,11 @@ KEYS = {  # study key -> Key
     "speed": Key("speed", "float", "positive"),  # propulsion speed command [m/s]
     "t_start": Key("t_start", "float", "nonnegative"),  # time it starts driving [s]
     "t_psi": Key("t_psi", "float", "positive"),  # duration of one connecting-part shift [s]
-    "delta_L": Key("delta_L", "float", "positive"),  # shift length Delta_L [m]
+    # Delta_L's slip allowance (III-D), added to each shift's geometric need [m]
+    "delta_L_slip": Key("delta_L_slip", "float", "nonnegative"),
     "trigger_offset": Key("trigger_offset", "float"),  # descent trigger offset [m]
 }
-# constant defaults; delta_L's follows from the wheel radius
+# constant defaults; delta_L_slip's follows from the wheel radius
 DEFAULTS = {"operator": "given", "speed": 0.1, "t_start": 0.5, "t_psi": 2.0,
             "trigger_offset": 0.0}
 
@@ -78,7 +79,7 @@ def _params_from(design: RobotDesign, terrain: Terrain, cfg: Mapping[str, Any],
     return shift.ShiftParams(
         geometry=geometry(design), dt=f(control_dt), v=f(v), t_start=f(cfg["t_start"]),
         t_psi=f(cfg["t_psi"]),
-        delta_L=f(cfg.get("delta_L", 0.5 * r)),  # eq. (12): half a wheel radius per shift
+        delta_L_slip=f(cfg.get("delta_L_slip", 0.5 * r)),  # III-D: half a wheel radius
         trigger_offset=f(cfg["trigger_offset"]),
         down=jnp.asarray(down), sensed=jnp.asarray(mode == "sensed"), heights=f(pad),
         n_stages=jnp.asarray(len(heights), jnp.int32), h_probe=f(h_probe),
