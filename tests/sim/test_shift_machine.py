@@ -332,3 +332,15 @@ def test_wheels_cancel_their_modules_pitch_rate():
     want = v + DESIGN.wheel_radius * theta_dot
     np.testing.assert_allclose(np.asarray(c1.wheel_speed), np.stack([want, want], 1), atol=1e-5)
     np.testing.assert_allclose(np.asarray(c0.wheel_speed), float(st.v), atol=1e-6)
+
+
+def test_pipe_riser_is_the_wall_under_the_wheels_outer_faces():
+    """Fig. 9(e): the head part is shaped for where the wheels meet the curved wall, not for
+    the pipe's lowest line (floor to inner wall, 180 mm)."""
+    from models.terrain.families import pipe
+    from sweep.sim.controllers.shift import riser_heights
+    (h,), down = riser_heights(pipe(), DESIGN)
+    R, y = 0.097, 0.5 * (DESIGN.track_width + DESIGN.wheel_width)
+    assert not down
+    assert np.isclose(h, 0.180 + R - np.sqrt(R**2 - y**2))
+    assert 0.21 < h < 0.22

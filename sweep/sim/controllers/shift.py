@@ -36,12 +36,19 @@ DEFAULTS = {"operator": "given", "speed": 0.1, "t_start": 0.5, "t_psi": 2.0,
             "trigger_offset": 0.0}
 
 
-def riser_heights(terrain: Terrain) -> tuple[tuple[float, ...], bool]:
-    """Riser heights in the order the robot meets them, and whether it goes down. A pipe
-    (Fig. 9(e)) is one riser, floor to inner wall: "the stair climbing method can also be
-    applied to allow the robot to enter a horizontal pipe" (V-B)."""
+def riser_heights(terrain: Terrain, design: RobotDesign) -> tuple[tuple[float, ...], bool]:
+    """Riser heights in the order the robot meets them, and whether it goes down.
+
+    A pipe (Fig. 9(e)) is one riser: "the stair climbing method can also be applied to
+    allow the robot to enter a horizontal pipe" (V-B). Its wall curves up from the lowest
+    line (the paper's 180 mm) to where the wheels meet it, at their outer faces, y = track
+    / 2 + wheel width / 2 off the axis: that is the height the head part must reach.
+    """
     if terrain.family == "pipe":
-        return (float(terrain.params["floor_to_inner_wall"]),), False
+        radius = 0.5 * float(terrain.params["inner_diameter"])
+        y = min(0.5 * (design.track_width + design.wheel_width), radius)
+        wall = radius - float(np.sqrt(radius**2 - y**2))
+        return (float(terrain.params["floor_to_inner_wall"]) + wall,), False
     if terrain.family != "stairs":
         return (), False
     rises = tuple(float(h) for h in terrain.params["rises"])
@@ -65,7 +72,7 @@ def _params_from(design: RobotDesign, terrain: Terrain, cfg: Mapping[str, Any],
     mode = cfg["operator"]
     if mode not in ("given", "sensed"):
         raise ValueError(f"operator must be 'given' or 'sensed', got {mode!r}")
-    heights, down = riser_heights(terrain)
+    heights, down = riser_heights(terrain, design)
     if len(heights) > shift.MAX_STAGES:
         raise ValueError(f"at most {shift.MAX_STAGES} risers, got {len(heights)}")
     L, r = design.module_length, design.wheel_radius
