@@ -344,3 +344,21 @@ def test_pipe_riser_is_the_wall_under_the_wheels_outer_faces():
     assert not down
     assert np.isclose(h, 0.180 + R - np.sqrt(R**2 - y**2))
     assert 0.21 < h < 0.22
+
+
+def test_wheel_rate_of_a_module_pitch_that_wraps_at_pi():
+    """Module pitches come from arctan2 and jump by 2 pi at +-pi: the rate must not."""
+    p = params(stairs(), t_start=0.0)
+    ground = np.full(N + 1, REST)
+
+    def at(t, theta1):  # head pitch theta_1 = -alpha for a rotation alpha about +y
+        o = obs(t, ground)
+        a = -theta1
+        return o.replace(head_quat=jnp.array([np.cos(a / 2), 0.0, np.sin(a / 2), 0.0], jnp.float32))
+
+    step = jax.jit(shift.shift_step)
+    st = shift.init_state(p, at(0.0, np.pi - 0.01))
+    st, _ = step(p, st, at(0.0, np.pi - 0.01))
+    st, c = step(p, st, at(0.02, -np.pi + 0.01))  # +0.02 rad across the jump: 1 rad/s
+    want = float(st.v) + DESIGN.wheel_radius * 1.0
+    np.testing.assert_allclose(np.asarray(c.wheel_speed), want, atol=1e-4)
