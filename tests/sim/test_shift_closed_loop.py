@@ -125,10 +125,11 @@ def test_fig9d_ten_steps(mode):
 # Down: the wheel speeds were joint speeds, so a module pitching by a quarter turn in a
 # shift rolled its wheel back by r theta_dot and the robot advanced 8 of the 12 cm asked;
 # all three parts' inclined modules ended on the noses, every wheel in the air (STUCK). The
-# wheels now cancel their module's pitch rate. 0.20 m on 0.25 m treads down: condition 1
-# held the head part while the part behind it shifted, wheel c drove 3 cm past the nose,
-# and the shift's full Delta_L took wheel a' off the 0.25 m tread (STUCK); III-E's Delta_L
-# is now taken from where wheel c is.
+# wheels now cancel their module's pitch rate. 0.20 m on 0.25 m treads down, which the
+# wheel-rate fix alone broke (it had climbed while the robot fell short of each Delta_L):
+# condition 1 held the head part while the part behind it shifted, wheel c drove 3 cm past
+# the nose, and the shift's full Delta_L took wheel a' off the 0.25 m tread (STUCK); III-E's
+# Delta_L is now taken from where wheel c is.
 
 @pytest.mark.parametrize("case", ["f_tall_up", "g_tall_down", "h_tread25_down"])
 @pytest.mark.parametrize("mode", ["given", "sensed"])
