@@ -257,8 +257,11 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
     # The wheels turn on their modules, which pitch by whole quarter turns in a shift: a
     # wheel rolls the ground at r (omega + theta_dot) for a joint speed omega, so each one
     # is asked for v + r theta_dot of its module, and the robot advances at v (eq. 12).
-    d_theta = jnp.mod(theta - st.theta.astype(theta.dtype) + jnp.pi, 2.0 * jnp.pi) - jnp.pi
-    theta_dot = sm.sensor_tilt(d_theta) / p.dt  # d_theta wrapped: arctan2 jumps at +-pi
+    d_theta = theta - st.theta.astype(theta.dtype)
+    # arctan2 jumps by 2 pi at +-pi; unwrap only there, so every other tick is bit for bit
+    d_theta = jnp.where(jnp.abs(d_theta) > jnp.pi, d_theta - jnp.sign(d_theta) * 2.0 * jnp.pi,
+                        d_theta)
+    theta_dot = sm.sensor_tilt(d_theta) / p.dt
     wheel = (v + r * theta_dot).astype(psi.dtype)
     ctrl = Control(phi=jnp.zeros(n, psi.dtype), psi=psi, relax_yaw=jnp.zeros(n, bool),
                    relax_pitch=jnp.zeros(n - 1, bool),
