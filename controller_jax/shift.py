@@ -44,8 +44,8 @@ class ShiftParams:
     body_below: jax.Array  # bottom face under the axle line [m] (descent Delta_L)
     ground_margin: jax.Array  # |vertical reading - r| below this: on a tread [m]
     debounce: jax.Array  # int: consecutive ticks a wheel condition must hold
-    est_tol: jax.Array  # sensed: fast/slow average agreement that counts as settled [m]
-    est_ticks: jax.Array  # int: ... for this many ticks
+    est_tol: jax.Array  # sensed: band a reading's average must hold to count as settled [m]
+    est_ticks: jax.Array  # int: descent: ticks the drop's fast and slow averages must agree
     no_stage_distance: jax.Array  # sensed: no riser for this travel -> no next stage [m]
     stuck_time: jax.Array  # no slot event for this long -> STUCK [s]
     sat_time: jax.Array  # a pitch servo saturated this long with no event -> TORQUE [s]
@@ -142,7 +142,7 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
 
     # Operator estimate from the head's sensor (used by 'sensed').
     gh = so.head_ground(obs, theta, L, r, p.sensor_depth, so.reference_axle(st.slot_i, st.slot_phase))
-    op = so.update_estimate(st.op, gh, p.est_tol)
+    op = so.update_estimate(st.op, gh, p.est_tol, st.v * p.dt, theta[0])
 
     i, ph, t0, h, dl = st.slot_i, st.slot_phase, st.slot_t0, st.slot_h, st.slot_dl
     tt = (t - t0) / p.t_psi
@@ -164,7 +164,9 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
     # down at the tread counts (a steep head module's ray reads risers and treads beyond).
     head = (ph == sm.WAITING) & (i == 1) & ~p.down & p.sensed & ~op.locked
     ray_down = jnp.abs(jnp.cos(theta[0])) >= 0.5
-    seen = ((op.stable >= p.est_ticks) & so.riser_in_range(op.g_fast, L)
+    # Settled: held within est_tol while a reading on a riser face would have moved by
+    # twice that (so.update_estimate).
+    seen = ((op.stable >= 2.0 * p.est_tol) & so.riser_in_range(op.g_fast, L)
             & (ray_down | (op.h_last <= 0.0)))
     h = jnp.where(head & seen, _part_height(p, op.g_fast), h)
     op = op.replace(locked=op.locked | jnp.any(head & seen),

@@ -8,8 +8,8 @@ distance sensor and the body's proprioception (head IMU pitch + measured pitch a
   from, under axle k (reference_axle: wheel b of the head part, axle 3, or wheel a of the
   part before it while that part holds axle 3), ``g = z_0 - (rho_0 + e) cos(theta_1) - (z_k - r)``;
 * up: the head is raised to a probe height (the tallest riser the design can climb); once
-  ``g`` settles (fast and slow averages agree) on a value in the two-module range, that is
-  the riser height and the head is lowered onto the tread. Later head parts start at the
+  ``g`` settles (update_estimate: it holds while the robot drives on) on a value in the
+  two-module range, that is the riser height and the head is lowered onto the tread. Later head parts start at the
   riser last measured and take a new height only from a ray that looks down at a tread
   (the probe's steep head module reads risers and treads beyond). No riser seen for
   ``no_stage_distance`` of travel: no next stage, the probe is folded away;
@@ -30,9 +30,9 @@ from controller_jax.shift_machine import IDLE, axle_heights, clearance, sensor_t
 
 @pytree_dataclass
 class OperatorState:
-    g_fast: jax.Array  # fast average of the head's ground height over tread j-1 [m]
-    g_slow: jax.Array  # slow average [m]
-    stable: jax.Array  # int: ticks with fast and slow averages within tolerance
+    g_fast: jax.Array  # average of the head's ground height over tread j-1 [m]
+    g_anchor: jax.Array  # the average where its current run within the band began [m]
+    stable: jax.Array  # how far a riser face's reading would have moved in that run [m]
     locked: jax.Array  # bool: the head slot's height has been set from the sensor
     probe_s: jax.Array  # travel with the probe up and no riser seen [m]
     no_stage: jax.Array  # bool: the operator says there is no next stage (latched)
@@ -45,7 +45,7 @@ class OperatorState:
 
 def init_operator(dtype=jnp.float32) -> OperatorState:
     z = jnp.zeros((), dtype)
-    return OperatorState(z, z, jnp.int32(0), jnp.asarray(False), z, jnp.asarray(False),
+    return OperatorState(z, z, z, jnp.asarray(False), z, jnp.asarray(False),
                          z, z, jnp.int32(0), z, z)
 
 
@@ -72,7 +72,7 @@ def head_ground(obs, theta, L, r, sensor_depth, ref=3):
 ALPHA_FAST, ALPHA_SLOW = 0.3, 0.05  # per-tick gains of the fast and slow averages
 
 
-def settle(fast, slow, stable, x, ok, tol):
+def settle(fast, slow, stable, x, ok, tol):  # the descent's drop (update_drop)
     """Fast and slow averages of ``x`` where ``ok`` (else kept), and the count of
     consecutive ticks they agree within ``tol`` (reset on a miss or a disagreement)."""
     f = jnp.where(ok, fast + ALPHA_FAST * (x - fast), fast)
@@ -81,10 +81,21 @@ def settle(fast, slow, stable, x, ok, tol):
     return f, s, n
 
 
-def update_estimate(st: OperatorState, g, tol):
-    """Averages of the head's ground height; a miss (NaN) keeps the old averages."""
-    gf, gs, stable = settle(st.g_fast, st.g_slow, st.stable, g, jnp.isfinite(g), tol)
-    return st.replace(g_fast=gf, g_slow=gs, stable=stable)
+def update_estimate(st: OperatorState, g, tol, ds, tilt):
+    """Average of the head's ground height ``g`` (a miss, NaN, keeps it) and how settled it
+    is. A point ray cannot tell a tread from a riser face by one reading, but driving on
+    can: over travel ``ds`` a reading on a face moves by ds / tan(tilt) (the ray's angle from
+    the vertical), one on a tread holds. ``stable`` sums that would-be motion over the
+    ticks the average has stayed within ``tol`` of where the run began (a miss or a step
+    out of the band starts a new run); at a standstill it does not grow, at a turn of a
+    sweep the band breaks. Below 45 deg the sum is taken at 45 deg (a steep ray meets a
+    face only near its foot)."""
+    ok = jnp.isfinite(g)
+    a = jnp.where(ok, st.g_fast + ALPHA_FAST * (jnp.where(ok, g, 0.0) - st.g_fast), st.g_fast)
+    inside = ok & (jnp.abs(a - st.g_anchor) < tol)
+    cot = jnp.abs(jnp.cos(tilt)) / jnp.maximum(jnp.abs(jnp.sin(tilt)), 1e-6)
+    run = jnp.where(inside, jnp.minimum(st.stable + ds * jnp.minimum(cot, 1.0), 1.0), 0.0)
+    return st.replace(g_fast=a, g_anchor=jnp.where(inside, st.g_anchor, a), stable=run)
 
 
 def riser_in_range(h, L):
