@@ -182,8 +182,12 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
     tilt, z, fk_margin = sm.sensor_tilt(theta), sm.axle_heights(theta, L), p.ground_margin + p.head_clearance
     reach = sm.riser_reach(obs.bottom_range, tilt, p.sensor_depth)
     a_on = sm.a_wheel_on(i, on_db, tilt, reach, r, fk_margin)
-    # Descent: a', b' also from proprioception where their sensors look along a riser.
-    on_dn = sm.descent_wheels_on(i, ph, h, on_db, tilt, z, fk_margin)
+    # Descent: a', b' also from proprioception where their sensors look along a riser. An
+    # axle that rolled off a nose less than L - r of travel ago leaves the one L behind it
+    # on that tread (descent_wheels_on).
+    s_off = jnp.where(off_count == 1, st.s, st.s_off)
+    rolled_off = (off_count > 0) & (st.s - s_off < L - r)
+    on_dn = sm.descent_wheels_on(i, ph, h, on_db, tilt, z, fk_margin, rolled_off)
     a_dn = on_dn[jnp.clip(i - 1, 0, n)]
     # Sensed, down: the next drop, read below axle 1 while it is on its tread and no head
     # part holds it (forming or waiting at i = 1, axle 1 is the top of the vertical module).
@@ -194,7 +198,6 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
                                jnp.where(p.down, a_dn, a_on)) & running
     # Down: wheel c may be past the nose when the shift starts (condition 1 held it while
     # the robot drove on); III-E's clearance is taken from where c really is.
-    s_off = jnp.where(off_count == 1, st.s, st.s_off)
     past = jnp.maximum(st.s - s_off[jnp.clip(i + 1, 0, n)], 0.0)
     dl_down = jax.vmap(descent_forward, (None, None, None, 0, 0, None))(
         L, r, p.body_below, h, p.trigger_offset + past, 32)

@@ -170,7 +170,7 @@ def head_raise(slot_i, phase, t_tilde, raise_prev, next_stage, step):
     return jnp.where(jnp.any(forming), jnp.minimum(raise_prev, fold), w)
 
 
-def descent_wheels_on(slot_i, phase, h, on_db, tilt, z, margin):
+def descent_wheels_on(slot_i, phase, h, on_db, tilt, z, margin, rolled_off=None):
     """(n+1,) bool: each axle on a tread for the descent's conditions (III-E, 2), from the
     bottom sensors where they see the ground and from proprioception where they cannot.
 
@@ -184,7 +184,10 @@ def descent_wheels_on(slot_i, phase, h, on_db, tilt, z, margin):
     * h below wheel b' (on the upper tread, sensed or itself a' of the part behind); where
       b' is beyond the tail, h below wheel c, the last wheel on the upper tread (it is
       there until the trigger, condition 3, fires as c rolls off the nose);
-    * level with axle i-2 ahead of it on the lower tread (module i-1 lies on it), sensed.
+    * level with axle i-2 ahead of it on the lower tread (module i-1 lies on it), sensed,
+      or ``rolled_off``: past that tread's nose by less than a module of travel (axle i-2
+      is wheel c of the part ahead, and its leaving is that part's trigger; a' is L behind
+      it on the same tread, so it is still there).
 
     The parts are resolved from the tail (K passes), so a blind b' takes its part's a'.
     """
@@ -199,7 +202,8 @@ def descent_wheels_on(slot_i, phase, h, on_db, tilt, z, margin):
     has_b, has_c = b <= n, c <= n
     ref = jnp.where(has_b, bc, cc)
     ref_fk = (has_b | has_c) & (jnp.abs(z[ref] - z[ac] - h) < margin)
-    level = (ahead >= 0) & sees[hc] & (jnp.abs(z[ac] - z[hc]) < margin)
+    was_on = sees if rolled_off is None else sees | rolled_off
+    level = (ahead >= 0) & was_on[hc] & (jnp.abs(z[ac] - z[hc]) < margin)
     candidate = active & (a >= 0) & steep[ac]
     on = sees
     for _ in range(slot_i.shape[0]):

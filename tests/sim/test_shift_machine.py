@@ -284,6 +284,28 @@ def test_descent_wheels_on_tread_by_proprioception_where_the_ray_runs_along_a_ri
     assert not np.asarray(none).any()
 
 
+def test_descent_a_wheel_stays_on_while_the_wheel_ahead_has_just_rolled_off_its_nose():
+    # Wheel c of the part at 2 (axle 3) rolls off its nose: that is its trigger, and axle 3
+    # is also the axle level with a' = 4 of the part at 5. When the tail part's a' cannot be
+    # resolved (here its riser height does not fit its shape), nothing else puts axle 4 on
+    # its tread, so b' of the part at 2 is lost just as its trigger fires.
+    i, ph, hs, tilt, z = _descent_packed()
+    steep = np.abs(np.cos(np.asarray(tilt))) < 0.5
+    sensed = jnp.asarray(~steep & ~np.isin(np.arange(N + 1), [3, 6, 9]))
+    hs = hs.at[0].add(0.05)  # slot 0 is the tail part, i = 8
+    on = sm.descent_wheels_on(i, ph, hs, sensed, tilt, z, 0.025)
+    assert not bool(on[4]) and not bool(on[7])
+    # Axle 3 left its tread a moment ago: axle 4, L behind it, is still on that tread.
+    rolled = jnp.zeros(N + 1, bool).at[3].set(True)
+    on = sm.descent_wheels_on(i, ph, hs, sensed, tilt, z, 0.025, rolled)
+    assert bool(on[4]) and not bool(on[7])
+    start = sm.start_condition(i, ph, on, ~on, jnp.asarray(True), on[jnp.clip(i - 1, 0, N)])
+    assert list(np.asarray(start)) == [False, False, True, False, False]
+    # Not level with a' (the part at 5 shaped for another riser): rolled off or not, off.
+    z_bad = z.at[4].add(0.05)
+    assert not bool(sm.descent_wheels_on(i, ph, hs, sensed, tilt, z_bad, 0.025, rolled)[4])
+
+
 def test_sensed_riser_reference_is_tread_j_minus_1():
     from controller_jax import shift_operator as so
     W, F, I = sm.WAITING, sm.FORMING, sm.IDLE
