@@ -33,13 +33,15 @@ CASES = {
     "f_tall_up": (stairs((0.25,) * 3, (0.35,) * 2), 80.0),
     "g_tall_down": (stairs((0.25,) * 3, (0.35,) * 2, direction="down"), 80.0),
     "h_tread25_down": (stairs((0.20,) * 3, (0.25,) * 2, direction="down"), 90.0),
+    # Six steps: four parts on the flight at once, three modules apart (see below).
+    "i_six_tread25_down": (stairs((0.20,) * 6, (0.25,) * 5, direction="down"), 115.0),
 }
 
 
 # Cases grouped by topology (one mujoco.batch run each; make_batch resets every sim to its
 # own model's start pose, so a group may mix start poses).
 GROUPS = (("a_up", "c_steep", "e_tread25", "f_tall_up"), ("b_down", "g_tall_down", "h_tread25_down"),
-          ("d_ten",), ("x_short_tread",))
+          ("d_ten",), ("x_short_tread",), ("i_six_tread25_down",))
 
 
 @functools.lru_cache(maxsize=None)
@@ -130,8 +132,14 @@ def test_fig9d_ten_steps(mode):
 # condition 1 held the head part while the part behind it shifted, wheel c drove 3 cm past
 # the nose, and the shift's full Delta_L took wheel a' off the 0.25 m tread (STUCK); III-E's
 # Delta_L is now taken from where wheel c is.
+# Six steps down on those treads: wheel c of one part is the axle level with a' of the part
+# behind, the only evidence for it (its b' is inside the tail part). When c rolled off, its
+# part lost b' at its own trigger and waited 2.4 s; its a' rolled 3 cm past the nose and the
+# robot slid down the flight (STUCK). An axle that rolled off less than L - r ago now leaves
+# the one L behind it on that tread (shift_machine.descent_wheels_on).
 
-@pytest.mark.parametrize("case", ["f_tall_up", "g_tall_down", "h_tread25_down"])
+@pytest.mark.parametrize("case", ["f_tall_up", "g_tall_down", "h_tread25_down",
+                                  "i_six_tread25_down"])
 @pytest.mark.parametrize("mode", ["given", "sensed"])
 def test_feasible_family_corners(case, mode):
     terrain, _ = CASES[case]
