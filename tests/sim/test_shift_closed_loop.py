@@ -12,7 +12,7 @@ import pytest
 
 from controller_jax import shift_machine as sm
 from models.robot.design import RobotDesign
-from models.terrain.families import stairs
+from models.terrain.families import pipe, stairs
 from sweep.sim.build import EpisodeSpec, build_group
 from sweep.sim.metrics import Outcome
 from sweep.sim.backends.native import run_group
@@ -35,13 +35,15 @@ CASES = {
     "h_tread25_down": (stairs((0.20,) * 3, (0.25,) * 2, direction="down"), 90.0),
     # Six steps: four parts on the flight at once, three modules apart (see below).
     "i_six_tread25_down": (stairs((0.20,) * 6, (0.25,) * 5, direction="down"), 115.0),
+    "e_pipe": (pipe(), 40.0),
 }
 
 
 # Cases grouped by topology (one mujoco.batch run each; make_batch resets every sim to its
 # own model's start pose, so a group may mix start poses).
 GROUPS = (("a_up", "c_steep", "e_tread25", "f_tall_up"), ("b_down", "g_tall_down", "h_tread25_down"),
-          ("d_ten",), ("x_short_tread",), ("i_six_tread25_down",))
+          ("d_ten",), ("x_short_tread",), ("i_six_tread25_down",),
+          ("e_pipe",))
 
 
 @functools.lru_cache(maxsize=None)
@@ -107,6 +109,18 @@ def test_fig9c_steep(mode):
     0.353 m), and the steep part takes wheel a from its vertical module at the riser."""
     assert predicted_feasible(DESIGN, CASES["c_steep"][0])
     assert outcome("c_steep", mode)[0] == Outcome.SUCCESS
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "Fig. 9(e) not entered: the wheels are spheres of r = 0.05 m at y = +-0.065 m (230 mm "
+    "overall), and in a 194 mm pipe a sphere's centre must stay within R - r = 47 mm of the "
+    "axis. The paper's discs are 20 mm wide (150 mm overall); as cylinders (native MuJoCo "
+    "only, MJX has no box-cylinder collision) the robot reaches the mouth and its head part "
+    "waits for ever: the head axle's ray sees the pipe's lowest line 111 mm under it (r = "
+    "50 mm on a tread), so wheel a never counts as on its tread (STUCK at 22.9 s)."))
+@pytest.mark.parametrize("mode", ["given", "sensed"])
+def test_fig9e_pipe(mode):
+    assert outcome("e_pipe", mode)[0] == Outcome.SUCCESS
 
 
 # With 0.255 m treads (1.4 L) the head used to reach riser 3 while the part of riser 2 still
