@@ -58,10 +58,12 @@ def test_queued_lanes_give_every_episode_its_metrics(runs):
     np.testing.assert_array_equal(queued.t_end, today.t_end)
     # Sums over every tick (work, slip) gather float32 rounding of the two programs' contact
     # solves over 150 ticks: 2e-4 relative measured; the states themselves agree to 1e-4.
-    summed = {"energy", "slip_sum"}
+    # A peak joint torque is one tick's maximum of the contact solve's noisiest output:
+    # 5.3e-4 relative measured on an AVX2 CPU (AMD EPYC), within 1e-4 on another.
+    loose = {"energy", "slip_sum", "peak_joint_torque"}
     for f in dataclasses.fields(Metrics):
         np.testing.assert_allclose(getattr(queued, f.name), getattr(today, f.name),
-                                   rtol=1e-3 if f.name in summed else 1e-4, atol=1e-5,
+                                   rtol=1e-3 if f.name in loose else 1e-4, atol=1e-5,
                                    err_msg=f.name)
 
 
