@@ -28,7 +28,8 @@ PER_METRIC = 2  # the shortest stored episode of each of this many outcomes
 TOLERANCE = {"t_end": 0.1, "progress": 0.005, "peak_joint_torque_ratio": 0.25,
              "peak_wheel_torque_ratio": 0.5}
 ENERGY_RTOL = 0.15  # energy sums |tau omega| over every tick: the noise of each adds up
-# XLA's float32 code for the tick also differs between CPUs (vector widths), so results
+# The tick also rounds differently between machines (likely XLA's code for the CPU's vector
+# width), so results
 # stored on one machine replay on another only to rounding. Successes stay within
 # TOLERANCE; a failure ends on a watchdog (stuck_time, sat_time) after the robot has fought
 # the terrain, which amplifies it: on an AMD EPYC with AVX2 and no AVX-512, a stored
