@@ -28,14 +28,13 @@ PER_METRIC = 2  # the shortest stored episode of each of this many outcomes
 TOLERANCE = {"t_end": 0.1, "progress": 0.005, "peak_joint_torque_ratio": 0.25,
              "peak_wheel_torque_ratio": 0.5}
 ENERGY_RTOL = 0.15  # energy sums |tau omega| over every tick: the noise of each adds up
-# The tick also rounds differently between machines (likely XLA's code for the CPU's vector
-# width), so results
-# stored on one machine replay on another only to rounding. Successes stay within
-# TOLERANCE; a failure ends on a watchdog (stuck_time, sat_time) after the robot has fought
-# the terrain, which amplifies it: on an AMD EPYC with AVX2 and no AVX-512, a stored
-# TORQUE_SATURATED stair episode (table3, 0.40 m rises, trial 3) ended 1.96 s later at
-# progress 1.98 against 1.91, the same outcome. A failure keeps its outcome, and its end
-# within:
+# The tick also rounds differently between machines (likely XLA's code for the CPU's
+# vector width), so results stored on one machine replay on another only to rounding.
+# Successes stay within TOLERANCE; a failure ends on a watchdog (stuck_time, sat_time)
+# after the robot has fought the terrain, which amplifies it: on an AMD EPYC with AVX2 and
+# no AVX-512, a stored TORQUE_SATURATED stair episode (table3, 0.40 m rises, trial 3) ended
+# 1.96 s later at progress 1.98 against 1.91, the same outcome. A failure keeps its
+# outcome, and its end within:
 FAILURE_TOLERANCE = {"t_end": 5.0, "progress": 0.2}
 
 
