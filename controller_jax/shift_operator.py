@@ -9,8 +9,9 @@ distance sensor and the body's proprioception (head IMU pitch + measured pitch a
   part before it while that part holds axle 3), ``g = z_0 - (rho_0 + e) cos(theta_1) - (z_k - r)``;
 * up: the head is raised to a probe height (the tallest riser the design can climb); once
   ``g`` settles (update_estimate: it holds while the robot drives on) on a value in the
-  two-module range, that is the riser height and the head is lowered onto the tread. Later head parts start at the
-  riser last measured and take a new height only from a ray that looks down at a tread
+  two-module range, that is the riser height and the head is lowered onto the tread. Later
+  head parts start at the riser last measured and take a new height only from a ray that
+  looks down at a tread
   (the probe's steep head module reads risers and treads beyond). No riser seen for
   ``no_stage_distance`` of travel: no next stage, the probe is folded away;
 * down: the drop under the head is read relative to axle 1 while that axle is on its
@@ -72,11 +73,15 @@ def head_ground(obs, theta, L, r, sensor_depth, ref=3):
 ALPHA_FAST, ALPHA_SLOW = 0.3, 0.05  # per-tick gains of the fast and slow averages
 
 
+def _average(prev, x, ok, alpha):
+    """One tick of an exponential average of ``x`` where ``ok`` (else kept)."""
+    return jnp.where(ok, prev + alpha * (x - prev), prev)
+
+
 def settle(fast, slow, stable, x, ok, tol):  # the descent's drop (update_drop)
     """Fast and slow averages of ``x`` where ``ok`` (else kept), and the count of
     consecutive ticks they agree within ``tol`` (reset on a miss or a disagreement)."""
-    f = jnp.where(ok, fast + ALPHA_FAST * (x - fast), fast)
-    s = jnp.where(ok, slow + ALPHA_SLOW * (x - slow), slow)
+    f, s = _average(fast, x, ok, ALPHA_FAST), _average(slow, x, ok, ALPHA_SLOW)
     n = jnp.where(ok & (jnp.abs(f - s) < tol), jnp.minimum(stable + 1, 1000), 0)
     return f, s, n
 
@@ -91,7 +96,7 @@ def update_estimate(st: OperatorState, g, tol, ds, tilt):
     sweep the band breaks. Below 45 deg the sum is taken at 45 deg (a steep ray meets a
     face only near its foot)."""
     ok = jnp.isfinite(g)
-    a = jnp.where(ok, st.g_fast + ALPHA_FAST * (jnp.where(ok, g, 0.0) - st.g_fast), st.g_fast)
+    a = _average(st.g_fast, g, ok, ALPHA_FAST)
     inside = ok & (jnp.abs(a - st.g_anchor) < tol)
     cot = jnp.abs(jnp.cos(tilt)) / jnp.maximum(jnp.abs(jnp.sin(tilt)), 1e-6)
     run = jnp.where(inside, jnp.minimum(st.stable + ds * jnp.minimum(cot, 1.0), 1.0), 0.0)

@@ -90,10 +90,8 @@ def test_stored_episodes_reproduce(metric):
         [(_, row)] = execute_local(study, plan_chunks(ep, 1), "mujoco", 0)
         row = row.iloc[0]
         assert row["outcome"] == stored["outcome"], (folder, episode_id, row["reason"])
-        if stored["outcome"] != "success":
-            for k, atol in FAILURE_TOLERANCE.items():
-                assert abs(row[k] - stored[k]) <= atol, (folder, episode_id, k, row[k], stored[k])
-            continue
-        for k, atol in TOLERANCE.items():
+        failed = stored["outcome"] != "success"
+        for k, atol in (FAILURE_TOLERANCE if failed else TOLERANCE).items():
             assert abs(row[k] - stored[k]) <= atol, (folder, episode_id, k, row[k], stored[k])
-        assert np.isclose(row["energy"], stored["energy"], rtol=ENERGY_RTOL), (folder, episode_id)
+        if not failed:
+            assert np.isclose(row["energy"], stored["energy"], rtol=ENERGY_RTOL), (folder, episode_id)

@@ -42,8 +42,7 @@ CASES = {
 # Cases grouped by topology (one mujoco.batch run each; make_batch resets every sim to its
 # own model's start pose, so a group may mix start poses).
 GROUPS = (("a_up", "c_steep", "e_tread25", "f_tall_up"), ("b_down", "g_tall_down", "h_tread25_down"),
-          ("d_ten",), ("x_short_tread",), ("i_six_tread25_down",),
-          ("e_pipe",))
+          ("d_ten",), ("x_short_tread",), ("i_six_tread25_down",), ("e_pipe",))
 
 
 @functools.lru_cache(maxsize=None)
