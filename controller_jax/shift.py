@@ -47,6 +47,7 @@ class ShiftParams:
     est_tol: jax.Array  # sensed: band a reading's average must hold to count as settled [m]
     est_ticks: jax.Array  # int: descent: ticks the drop's fast and slow averages must agree
     no_stage_distance: jax.Array  # sensed: no riser for this travel -> no next stage [m]
+    probe_block_time: jax.Array  # sensed: the probe held at stall this long -> no next stage [s]
     stuck_time: jax.Array  # no slot event for this long -> STUCK [s]
     sat_time: jax.Array  # a pitch servo saturated this long with no event -> TORQUE [s]
     stall_torque: jax.Array  # pitch servo stall torque [N m]
@@ -173,10 +174,15 @@ def shift_step(params: ShiftParams, state: ShiftState, obs: Observation):
                     h_last=jnp.where(jnp.any(head & seen), op.g_fast, op.h_last))
     probing = jnp.any(head) & ~jnp.any(head & seen)
     probe_s = jnp.where(probing, op.probe_s + st.v * p.dt, 0.0)
-    give_up = probing & (probe_s > p.no_stage_distance)
-    ph = jnp.where(head & give_up, sm.UNFORMING, ph)
-    t0 = jnp.where(head & give_up, t, t0)
-    op = op.replace(probe_s=probe_s, no_stage=op.no_stage | give_up)
+    # A probe part whose joints stay at stall while it rises or waits meets something above
+    # it (inside a pipe, the ceiling): there is no riser to climb there.
+    probe = (i == 1) & ((ph == sm.FORMING) | (ph == sm.WAITING)) & ~p.down & p.sensed & ~op.locked
+    held = jnp.any(probe) & jnp.any(jnp.abs(obs.effort_pitch[:2]) > 0.95 * p.stall_torque)
+    block_t = jnp.where(held, op.block_t + p.dt, 0.0)
+    give_up = (probing & (probe_s > p.no_stage_distance)) | (block_t > p.probe_block_time)
+    ph = jnp.where(probe & give_up, sm.UNFORMING, ph)
+    t0 = jnp.where(probe & give_up, t, t0)
+    op = op.replace(probe_s=probe_s, block_t=block_t, no_stage=op.no_stage | give_up)
 
     # Start conditions (III-B, III-E) and each shift's Delta_L (eq. 12; III-E).
     tilt, z, fk_margin = sm.sensor_tilt(theta), sm.axle_heights(theta, L), p.ground_margin + p.head_clearance

@@ -9,7 +9,9 @@ distance sensor and the body's proprioception (head IMU pitch + measured pitch a
   part before it while that part holds axle 3), ``g = z_0 - (rho_0 + e) cos(theta_1) - (z_k - r)``;
 * up: the head is raised to a probe height (the tallest riser the design can climb); once
   ``g`` settles (update_estimate: it holds while the robot drives on) on a value in the
-  two-module range, that is the riser height and the head is lowered onto the tread. Later
+  two-module range, that is the riser height and the head is lowered onto the tread. A
+  probe that cannot rise (its pitch joints held at stall: a ceiling, as inside a pipe) finds
+  no next stage either. Later
   head parts start at the riser last measured and take a new height only from a ray that
   looks down at a tread
   (the probe's steep head module reads risers and treads beyond). No riser seen for
@@ -42,12 +44,13 @@ class OperatorState:
     d_stable: jax.Array  # int: consecutive ticks of agreement with axle 1 on its tread
     drop: jax.Array  # down: latched next riser height, 0 while none is seen [m]
     h_last: jax.Array  # up: the riser height last measured, 0 before the first [m]
+    block_t: jax.Array  # up: time the probe's joints have been held at stall [s]
 
 
 def init_operator(dtype=jnp.float32) -> OperatorState:
     z = jnp.zeros((), dtype)
     return OperatorState(z, z, z, jnp.asarray(False), z, jnp.asarray(False),
-                         z, z, jnp.int32(0), z, z)
+                         z, z, jnp.int32(0), z, z, z)
 
 
 def reference_axle(slot_i, phase):

@@ -15,6 +15,12 @@ class PhysicsOptions:
     Elliptic cones: pyramidal ones gave heading-dependent wheel traction (0.72 of mu N r
     at 45 deg). impratio 10 stiffens friction so a braked wheel on a riser creeps 10x less.
     noslip is deliberately absent: MJX ignores it, so the two backends would differ.
+
+    wheel_contact: the tyre's shape against the terrain. "cylinder" is the wheel the
+    robot has, a 2 r disc `wheel_width` wide (150 mm overall, Table I); "sphere" is a
+    ball of radius r at the wheel's centre, the same contact on ground that is flat
+    across the tyre but 2 r wide (230 mm overall), which keeps it out of the 194 mm pipe
+    of Fig. 9(e). MJX's JAX collision has no box-cylinder pair: its backend needs "sphere".
     """
 
     timestep: float = 0.002
@@ -24,6 +30,7 @@ class PhysicsOptions:
     cone: str = "elliptic"
     impratio: float = 10.0
     integrator: str = "implicitfast"
+    wheel_contact: str = "cylinder"
 
     def __post_init__(self) -> None:
         require_positive(self.timestep, "timestep")
@@ -38,6 +45,8 @@ class PhysicsOptions:
         require(self.integrator in _INTEGRATORS, "integrator",
                 f"one of {sorted(_INTEGRATORS)}, got {self.integrator!r}")
         require_positive(self.impratio, "impratio")
+        require(self.wheel_contact in WHEEL_CONTACTS, "wheel_contact",
+                f"one of {sorted(WHEEL_CONTACTS)}, got {self.wheel_contact!r}")
 
     def apply(self, spec: mujoco.MjSpec) -> None:
         opt = spec.option
@@ -50,6 +59,7 @@ class PhysicsOptions:
         opt.integrator = _INTEGRATORS[self.integrator]
 
 
+WHEEL_CONTACTS = {"cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER, "sphere": mujoco.mjtGeom.mjGEOM_SPHERE}
 _SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}
 _CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
 _INTEGRATORS = {

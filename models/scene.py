@@ -71,7 +71,7 @@ def build_spec(design: RobotDesign, terrain: Terrain,
         geom.rgba = (0.6, 0.6, 0.55, 1.0) if box.kind == 1 else (0.5, 0.55, 0.65, 0.4)
     head = np.array([*terrain.start_xy,
                      terrain.start_ground_z + design.wheel_radius + START_CLEARANCE])
-    add_robot(spec, design, head, terrain.start_heading)
+    add_robot(spec, design, head, terrain.start_heading, wheel_contact=physics.wheel_contact)
     spec.worldbody.add_light(pos=[0, 0, 4], dir=[0, 0, -1])
     return spec
 

@@ -15,6 +15,7 @@ import mujoco
 import numpy as np
 
 from controller_jax.types import Control, Observation
+from models.robot.builder import sensor_lateral
 from models.scene import Scene
 from sweep.sim.actuation import ctrl_vector, joint_torque, wheel_torque
 from sweep.sim.sensing import BoxArrays, bottom_range
@@ -61,7 +62,7 @@ class NativeSim:
     def ranges(self) -> np.ndarray:
         lay = self.scene.layout
         return bottom_range(self.data.site_xpos[lay.site_range], self.data.site_xmat[lay.site_range],
-                            self.boxes)
+                            self.boxes, sensor_lateral(self.scene.design))
 
     def observe(self) -> Observation:
         lay, d, m = self.scene.layout, self.data, self.model

@@ -10,7 +10,7 @@ from toml_text import dumps
 def small_study(name: str, seed: int, terrain: dict[str, Any], *, trials: int = 1,
                 study: dict | None = None, design: dict | None = None,
                 controller: dict | None = None, episode: dict | None = None,
-                randomize: dict | None = None) -> str:
+                randomize: dict | None = None, physics: dict | None = None) -> str:
     raw = {"study": {"name": name, "seed": seed, "sampling": "grid", "trials": trials,
                      **(study or {})},
            "design": {"n_modules": 3, "total_mass": 3.0, **(design or {})},
@@ -20,7 +20,10 @@ def small_study(name: str, seed: int, terrain: dict[str, Any], *, trials: int = 
            "episode": {"duration": 1.0, "control_dt": 0.02, **(episode or {})}}
     if randomize:
         raw["randomize"] = randomize
+    if physics:
+        raw["physics"] = physics
     return dumps(raw)
 
 
+SPHERES = {"wheel_contact": "sphere"}  # the wheel contact MJX's JAX collision supports
 FRICTION = {"friction_scale": {"distribution": "uniform", "min": 0.8, "max": 1.2}}

@@ -230,7 +230,7 @@ def test_without_a_backend_the_machine_picks_it_and_says_which(tmp_path, capsys)
 
     out = tmp_path / "out"
     assert main(["run", str(_write(tmp_path, SMALL)), "--out", str(out), "--limit", "1"]) == 0
-    want = "mujoco" if jax.default_backend() == "cpu" else "mjx"
+    want = "mujoco" if jax.default_backend() == "cpu" else "warp"
     assert f"backend: {want} (" in capsys.readouterr().err
     header, _, _ = read_manifest(out)
     assert header["backend"] == want

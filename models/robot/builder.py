@@ -62,8 +62,13 @@ def _link_inertial(design: RobotDesign, link: int) -> tuple[float, np.ndarray, n
 
 
 def _add_wheels(spec: mujoco.MjSpec, body: mujoco.MjsBody, design: RobotDesign, axle: int,
-                x: float, material: str) -> None:
+                x: float, material: str, wheel_contact: str) -> None:
     r = design.wheel_radius
+    if wheel_contact == "cylinder":  # a disc about the axle (the body's y axis)
+        shape = dict(type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[r, design.wheel_width / 2, 0],
+                     quat=[np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0])
+    else:
+        shape = dict(type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0])
     sides = active_sides(design.n_modules, axle)
     for side, y_sign, active in (("L", 1.0, sides[0]), ("R", -1.0, sides[1])):
         name = f"wheel{axle}_{side}"
@@ -77,8 +82,7 @@ def _add_wheels(spec: mujoco.MjSpec, body: mujoco.MjsBody, design: RobotDesign, 
         wheel.explicitinertial = True
         joint = wheel.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0])
         dummy = axle == 0
-        geom = wheel.add_geom(name=name, type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[r, 0, 0],
-                              contype=ROBOT_GROUND, conaffinity=0, condim=3, material=material)
+        geom = wheel.add_geom(name=name, **shape, contype=ROBOT_GROUND, conaffinity=0, condim=3, material=material)
         geom.rgba = _ACTIVE_RGBA if active else _WHEEL_RGBA
         if dummy:
             # priority: the pair takes this geom's friction, not the larger of the two.
@@ -132,9 +136,11 @@ def _add_joint_servo(spec: mujoco.MjSpec, body: mujoco.MjsBody, design: RobotDes
 
 
 def add_robot(spec: mujoco.MjSpec, design: RobotDesign, head_pos: np.ndarray,
-              heading: float = 0.0, material: str = "robot") -> None:
+              heading: float = 0.0, material: str = "robot",
+              wheel_contact: str = "cylinder") -> None:
     """Add `design` with its head axle at `head_pos`, body straight behind it along
-    -x rotated by `heading` about z, plus its sensors and actuators."""
+    -x rotated by `heading` about z, plus its sensors and actuators; `wheel_contact`:
+    PhysicsOptions.wheel_contact."""
     l, n = design.link_length, design.n_modules
     quat = np.array([np.cos(heading / 2), 0.0, 0.0, np.sin(heading / 2)])
     parent = spec.worldbody
@@ -168,26 +174,32 @@ def add_robot(spec: mujoco.MjSpec, design: RobotDesign, head_pos: np.ndarray,
         envelope.friction = [design.body_friction, 0.005, 0.0001]
         envelope.rgba = (0.5, 0.5, 0.5, 0.1)
         if at == 0:
-            _add_axle(spec, body, design, axle, 0.0, material)
+            _add_axle(spec, body, design, axle, 0.0, material, wheel_contact)
         if link == design.n_links - 1:
-            _add_axle(spec, body, design, n, -l, material)
+            _add_axle(spec, body, design, n, -l, material, wheel_contact)
         parent = body
     spec.add_sensor(name="head_quat", type=mujoco.mjtSensor.mjSENS_FRAMEQUAT,
                     objtype=mujoco.mjtObj.mjOBJ_XBODY, objname="link0")  # the body frame, not the inertial one
 
 
 def _add_axle(spec: mujoco.MjSpec, body: mujoco.MjsBody, design: RobotDesign, axle: int,
-              x: float, material: str) -> None:
+              x: float, material: str, wheel_contact: str) -> None:
     """Wheels of axle k, a site at its centre, and the bottom distance sensor's site.
 
-    The sensor looks down the site's +z axis from just below the link capsule, between
-    the two wheels. It is a ray against the terrain alone (see sweep/sensing.py): MuJoCo's
-    rangefinder would also see the neighbouring links' geoms that meet at the axle.
+    The sensor looks down the site's +z axis from just below the link capsule, its rays
+    in the wheels' planes (`sensor_lateral`). They are cast against the terrain alone
+    (sweep/sim/sensing.py): MuJoCo's rangefinder would also see the robot's own geoms.
     """
-    _add_wheels(spec, body, design, axle, x, material)
+    _add_wheels(spec, body, design, axle, x, material, wheel_contact)
     body.add_site(name=f"axle{axle}", pos=[x, 0, 0], size=[0.01, 0, 0])
     body.add_site(name=f"range{axle}", pos=[x, 0, -(design.body_below + 0.003)],
                   quat=[0, 1, 0, 0], size=[0.005, 0, 0])
+
+
+def sensor_lateral(design: RobotDesign) -> float:
+    """How far either side of the body's axis the bottom sensor's rays look: in the
+    wheels' planes (sweep.sim.sensing)."""
+    return design.width / 2.0
 
 
 def range_at_rest(design: RobotDesign) -> float:

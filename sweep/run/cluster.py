@@ -50,7 +50,7 @@ def resolve(cluster: Cluster, backend: str | None) -> tuple[Cluster, str, str]:
     per_task = cluster.gpus_per_task if cluster.gpus_per_task is not None else (1.0 if gpus else 0.0)
     if per_task > gpus:
         raise ValueError(f"--gpus-per-task {per_task:g}: the cluster has {gpus:g} GPUs")
-    backend = backend or ("mjx" if per_task else "mujoco")
+    backend = backend or ("warp" if per_task else "mujoco")
     device = (f"ray: {resources.get('CPU', 0):g} CPUs, {gpus:g} GPUs, "
               f"{per_task:g} GPU / {cluster.cpus_per_task:g} CPU per task")
     return dataclasses.replace(cluster, gpus_per_task=per_task), backend, device

@@ -143,13 +143,22 @@ class WarpRunner(LaneCount):
             return self.metrics(out)
 
 
+def check_backend(physics, backend: str) -> None:
+    """Refuse, before any compile, physics that `backend` cannot simulate."""
+    if backend == "mjx" and physics.wheel_contact != "sphere":
+        raise ValueError(
+            f"[physics] wheel_contact = {physics.wheel_contact!r}: MJX's JAX collision has no "
+            f"box-cylinder pair; run --backend mujoco or warp, or set wheel_contact = \"sphere\"")
+
+
 def machine_backend() -> tuple[str, str]:
-    """(the backend that runs fastest here, why): MJX where JAX sees an accelerator, native
-    MuJoCo on every core otherwise (MJX on a CPU is many times slower than native)."""
+    """(the backend for this machine, why): MuJoCo Warp where JAX sees an accelerator (MJX's
+    JAX collision has no box-cylinder pair for the disc wheels), native MuJoCo on every core
+    otherwise (the JAX backends on a CPU are many times slower than native)."""
     import os
 
     if jax.default_backend() != "cpu":
-        return "mjx", f"JAX sees {jax.devices()[0].device_kind}"
+        return "warp", f"JAX sees {jax.devices()[0].device_kind}"
     return "mujoco", f"no accelerator: native MuJoCo on {os.cpu_count()} cores"
 
 
@@ -194,6 +203,7 @@ class ChunkRunner:
         if lanes is not None and backend not in GPU_BACKENDS:
             raise ValueError(f"lanes is an option of the {'/'.join(GPU_BACKENDS)} backends "
                              f"(native MuJoCo steps only running episodes)")
+        check_backend(study.physics, backend)
         self._jax = MjxRunner(lanes) if backend == "mjx" else \
             WarpRunner(lanes=lanes) if backend == "warp" else None
 

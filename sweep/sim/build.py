@@ -12,7 +12,7 @@ import jax
 import numpy as np
 
 from models.physics import PhysicsOptions
-from models.robot.builder import range_at_rest
+from models.robot.builder import range_at_rest, sensor_lateral
 from models.robot.design import RobotDesign
 from models.scene import Scene, compile_scene
 from models.terrain.base import Terrain
@@ -52,7 +52,8 @@ def episode_params(spec: EpisodeSpec, scene: Scene) -> EpisodeParams:
     return EpisodeParams(
         inst=InstanceData(dof_damping=f(scene.model.dof_damping),
                           boxes=jax.tree.map(f, BoxArrays.from_terrain(spec.terrain)),
-                          sensor_noise=f(spec.sensor_noise)),
+                          sensor_noise=f(spec.sensor_noise),
+                          sensor_lateral=f(sensor_lateral(d))),
         terrain=jax.tree.map(f, TerrainData.from_terrain(spec.terrain)),
         limits=Limits(joint_stall_torque=f(d.joint_stall),
                       wheel_stall_torque=f(d.wheel_stall), yaw_limit=f(d.yaw_limit),

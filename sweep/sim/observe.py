@@ -36,6 +36,7 @@ class InstanceData:
     dof_damping: jax.Array  # (nv,): the back-EMF slopes, to report net motor torque
     boxes: BoxArrays  # the terrain, for the bottom distance sensors
     sensor_noise: jax.Array  # std of the bottom sensors' noise [m]
+    sensor_lateral: jax.Array  # the bottom sensors' rays this far either side of the axis [m]
 
 
 def joint_efforts(layout: RobotLayout, inst: InstanceData, r: Readout) -> tuple[jax.Array, jax.Array]:
@@ -52,7 +53,8 @@ def wheel_efforts(layout: RobotLayout, inst: InstanceData, r: Readout) -> jax.Ar
 
 def observe(layout: RobotLayout, inst: InstanceData, r: Readout, key: jax.Array) -> Observation:
     sites = layout.site_range
-    ranges = bottom_range(r.site_xpos[sites], r.site_xmat[sites], inst.boxes, xp=jnp)
+    ranges = bottom_range(r.site_xpos[sites], r.site_xmat[sites], inst.boxes,
+                          inst.sensor_lateral, xp=jnp)
     noise = inst.sensor_noise * jax.random.normal(key, ranges.shape)
     ranges = jnp.where(ranges >= 0.0, jnp.maximum(ranges + noise, 0.0), ranges)
     yaw, pitch = joint_efforts(layout, inst, r)

@@ -1,9 +1,15 @@
 """The bottom distance sensors: rays from under each axle against the terrain's boxes.
 
-An infrared distance sensor under each axle (section IV-A) reads the distance to the
-tread; thresholded, it says whether that axle's wheels touch it. The ray is cast against
-the terrain alone, analytically (slab test on oriented boxes), so the same function
-serves NumPy (native MuJoCo) and JAX (MJX) and both backends read identical values.
+The sensors at the bottom of the body (section IV-A, Fig. 7(c)) read the distance to the
+tread; thresholded, it says whether that axle's wheels touch it ("the contact between
+each pair of wheels and the stair tread surface is detected by comparing the distance
+information ... with the threshold value", III-D). A reading is the mean of two parallel
+rays under the axle's two wheels: on ground that is plane across the section (treads,
+risers, tilted or not) it is the reading of one ray between them; on a wall that curves
+up to the wheels (a pipe, Fig. 9(e)) it is the ground where the wheels meet it, not the
+lowest line between them. The rays are cast against the terrain alone, analytically (slab
+test on oriented boxes), so the same function serves NumPy and JAX and every backend reads
+identical values.
 """
 from __future__ import annotations
 
@@ -62,8 +68,14 @@ def ray_boxes(origin: Any, direction: Any, boxes: BoxArrays, xp: Any = np) -> An
     return xp.where(best < _FAR, best, NO_HIT)
 
 
-def bottom_range(site_pos: Any, site_mat: Any, boxes: BoxArrays, xp: Any = np) -> Any:
+def bottom_range(site_pos: Any, site_mat: Any, boxes: BoxArrays, lateral: Any, xp: Any = np) -> Any:
     """Readings of the sensors at `site_pos` (..., k, 3) looking along their site z axis
-    (`site_mat` (..., k, 3, 3) or flattened (..., k, 9))."""
+    (`site_mat` (..., k, 3, 3) or flattened (..., k, 9)): the mean of the rays from
+    `lateral` either side along the site's y axis (the wheels' planes), the one that hit
+    where the other saw nothing."""
     mat = xp.reshape(site_mat, site_mat.shape[:-1] + (3, 3)) if site_mat.shape[-1] == 9 else site_mat
-    return ray_boxes(site_pos, mat[..., :, 2], boxes, xp)
+    side = xp.asarray(lateral)[..., None, None] * mat[..., :, 1]
+    a = ray_boxes(site_pos + side, mat[..., :, 2], boxes, xp)
+    b = ray_boxes(site_pos - side, mat[..., :, 2], boxes, xp)
+    both = 0.5 * (a + b)
+    return xp.where(a < 0.0, b, xp.where(b < 0.0, a, both))

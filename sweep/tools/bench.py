@@ -28,6 +28,7 @@ import numpy as np
 from sweep.run.assemble import episode_spec, on_host
 from sweep.sim.build import build_group
 from sweep.study.load import episodes, load_study
+from sweep.tools.bench_mix import mjx_study
 
 
 def _group(study, n: int):
@@ -216,12 +217,13 @@ def main(argv: list[str] | None = None) -> int:
             with open(args.json, "a") as f:
                 f.write(json.dumps(row) + "\n")
 
+    on_mjx = mjx_study(study)  # MJX's JAX collision has no box-cylinder pair
     for n in [int(x) for x in args.physics_batches.split(",") if x and int(x) > 0]:
-        emit(bench_physics(study, n, args.physics_steps, args.physics_settle))
+        emit(bench_physics(on_mjx, n, args.physics_steps, args.physics_settle))
     if args.native_batch:
         emit(bench_native(study, args.native_batch, args.threads))
     for n in [int(x) for x in args.mjx_batches.split(",") if x and int(x) > 0]:
-        emit(bench_mjx(study, n))
+        emit(bench_mjx(on_mjx, n))
     print(table(rows))
     return 0
 

@@ -164,6 +164,12 @@ def compile_clock() -> Iterator[list[tuple[float, float]]]:
         restore()
 
 
+def mjx_study(study):
+    """`study` with the wheel contact MJX's JAX collision supports (PhysicsOptions)."""
+    return dataclasses.replace(study, physics=dataclasses.replace(study.physics,
+                                                                  wheel_contact="sphere"))
+
+
 def run_backend(backend: str, parts: list[Part], chunk_size: int | None = None,
                 threads: int | None = None, log: Callable[[str], None] | None = None,
                 lanes: int | None = None) -> dict:
@@ -177,6 +183,8 @@ def run_backend(backend: str, parts: list[Part], chunk_size: int | None = None,
 
         warp.config.quiet, warp.config.log_level = True, 30  # stacking loads kernels, a line each
     lanes = lanes if backend in ("mjx", "warp") else None
+    if backend == "mjx":  # its JAX collision has no box-cylinder pair: the wheels as spheres
+        parts = [dataclasses.replace(p, study=mjx_study(p.study)) for p in parts]
     plan = chunked(parts, size)
     by = {p.metric: dict(episodes=0, build_s=0.0, run_s=0.0, compile_s=0.0, steps=0,
                          lane_steps=0, chunk_run_s=[], outcome=[], key=p.key) for p in parts}
@@ -230,6 +238,7 @@ def run_backend(backend: str, parts: list[Part], chunk_size: int | None = None,
         m["occupancy"] = m["steps"] / max(m["lane_steps"], 1)
     return {
         "bench": "mix", "backend": backend, "device": device_name(backend),
+        "wheel_contact": parts[0].study.physics.wheel_contact if parts else None,
         "threads": threads if backend == "mujoco" else None,
         "chunk_size": size, "chunks": len(plan), "widest_chunk": widest, "split_to": split,
         "lanes": lanes,

@@ -79,11 +79,14 @@ def _log_scene(rec: rr.RecordingStream, scene: Any, trace: Trace) -> None:
             shape = rr.Capsules3D(lengths=[2 * size[1]], radii=[size[0]],
                                   translations=[pos - axis * size[1]], quaternions=[_xyzw(quat)],
                                   colors=color)
+        elif kind == G.mjGEOM_CYLINDER:  # both: centred, along the geom's +z
+            shape = rr.Cylinders3D(lengths=[2 * size[1]], radii=[size[0]], centers=[pos],
+                                   quaternions=[_xyzw(quat)], colors=color, fill_mode="solid")
         elif kind == G.mjGEOM_SPHERE:
             shape = rr.Ellipsoids3D(centers=[pos], half_sizes=[[size[0]] * 3], colors=color,
                                     fill_mode="solid")
         else:
-            continue  # the robot builder makes no other shapes (MJX-safe geoms only)
+            continue  # the robot builder makes no other shapes
         rec.log(f"world/robot/{body}/{name}", shape, static=True)
 
 

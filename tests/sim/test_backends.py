@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
+from models.physics import PhysicsOptions
 from models.robot.design import RobotDesign
 from models.scene import build_spec
 from models.terrain.families import build_terrain
@@ -19,19 +20,20 @@ from sweep.run.storage import plan_chunks
 from sweep.study.load import episodes, loads_study
 
 from poison import nan_speed
-from small_study import small_study
+from small_study import SPHERES, small_study
 
+MJX_PHYSICS = PhysicsOptions(wheel_contact="sphere")  # MJX's JAX collision has no box-cylinder
 CROSS = small_study(
     "cross_check", 11, {"family": "step", "riser": True,
                         "height": {"min": 0.02, "max": 0.32, "step": 0.02}},
     design={"link_length": [0.08, 0.1]}, controller={"operator": "box_climb"},
-    episode={"duration": 12.0})
+    episode={"duration": 12.0}, physics=SPHERES)
 
 
 def test_stacked_model_equals_a_fresh_compile_of_each_instance():
     designs = [RobotDesign(link_length=0.08 + 0.005 * i, wheel_radius=0.04 + 0.004 * i,
                            total_mass=8.0 + 0.3 * i) for i in range(4)]
-    models = [build_spec(d, build_terrain("step", height=0.1 + 0.1 * i)).compile()
+    models = [build_spec(d, build_terrain("step", height=0.1 + 0.1 * i), MJX_PHYSICS).compile()
               for i, d in enumerate(designs)]
     batched, axes = stack_models(models)
     stacked = [jax.tree_util.keystr(p) for p, a in jax.tree_util.tree_flatten_with_path(axes)[0]]
@@ -46,8 +48,8 @@ def test_stacked_model_equals_a_fresh_compile_of_each_instance():
 
 
 def test_models_of_different_topology_are_refused():
-    a = build_spec(RobotDesign(), build_terrain("step")).compile()
-    b = build_spec(RobotDesign(n_modules=5), build_terrain("step")).compile()
+    a = build_spec(RobotDesign(), build_terrain("step"), MJX_PHYSICS).compile()
+    b = build_spec(RobotDesign(n_modules=5), build_terrain("step"), MJX_PHYSICS).compile()
     with pytest.raises(ValueError, match="cannot share one compiled program"):
         stack_models([a, b])
 

@@ -104,31 +104,29 @@ def test_summed_joint_effort_drops_at_adaptation(box_climb):
 
 # Crossing ramps (Fig. 8(d)): 15 deg ramps in 1.2 m cells whose ridges alternate across and
 # along the path, so each cell change meets the triangular end face of a ridge (0.16 m,
-# three wheel radii). A straight FTL body bridges them until a joint sticks on the last
-# face (tail near x = 2.4 m); the tail-to-head pitch wave of sec. II-F frees it.
+# three wheel radii). With the wheels as spheres (50 mm out beside each wheel's centre, 230
+# mm overall) a straight FTL body stuck on the last face for about 5 s (the paper: "there
+# were cases that the joint was stuck") and the tail-to-head pitch wave of sec. II-F freed it
+# sooner; the 20 mm discs clear it and the body passes with the wave or without.
 def _ramps(duration, **ftl_overrides):
     terrain = build_terrain("crossing_ramps")
     return terrain, _run(terrain, operators.make_program(operators.STRAIGHT, v=0.15), duration,
                          **ftl_overrides)
 
 
-def test_crossing_ramps_stick_without_the_recovery_wave():
-    """A joint sticks on the last face: the head stands for seconds while the pitch joints
-    push (the paper: "there were cases that the joint was stuck"). This body frees itself
-    after about 5 s (and passes at about 46 s); the wave passes sooner (next test)."""
-    terrain, traj = _ramps(40.0)
-    assert _first_success(terrain, traj) is None
+def test_crossing_ramps_are_passed_without_the_recovery_wave():
+    """No joint sticks: the head never stands for 4 s, and the body passes."""
+    terrain, traj = _ramps(45.0)
+    t = _first_success(terrain, traj)
+    print(f"crossing ramps without the recovery wave: passed at {t} s")
+    assert t is not None and t < 42.0
     head, dt = traj.axle_pos[:, 0, 0], float(traj.t[1] - traj.t[0])
     window = int(round(4.0 / dt))  # 4 s
-    stuck = [k for k in range(int(25.0 / dt), len(head) - window)
-             if np.ptp(head[k:k + window]) < 0.02]
-    assert stuck, "the head never stood for 4 s"
-    k = stuck[0]
-    assert np.abs(traj.torque_pitch[k:k + window]).sum(1).mean() > 10.0  # pushing against it
+    assert all(np.ptp(head[k:k + window]) >= 0.02 for k in range(int(round(t / dt)) - window))
 
 
 def test_crossing_ramps_are_passed_with_the_recovery_wave():
     terrain, traj = _ramps(50.0, auto_wave=True)
     t = _first_success(terrain, traj)
     print(f"crossing ramps with the recovery wave: passed at {t} s")
-    assert t is not None and t < 46.0  # without the wave: about 46 s
+    assert t is not None and t < 42.0  # with the discs the wave changes nothing (39.1 s)

@@ -21,14 +21,15 @@ from sweep.sim.model_stack import stack_models
 from sweep.study.load import episodes, loads_study
 
 from poison import nan_speed
-from small_study import small_study
+from small_study import SPHERES, small_study
 
 # Goals at different distances at 0.3 m/s (success once the tail axle is past the goal:
 # from about 1.8 s on), one out of reach (timeout); design pairs differ in the batched
 # model leaves.
 STUDY = small_study(
     "lane_queue", 7, {"family": "flat", "distance": [0.02, 0.1, 0.2, 9.0]},
-    design={"link_length": [0.08, 0.1]}, controller={"speed": 0.3}, episode={"duration": 3.0})
+    design={"link_length": [0.08, 0.1]}, controller={"speed": 0.3}, episode={"duration": 3.0},
+    physics=SPHERES)
 POISONED = 2  # its speed command is NaN: it diverges at its first tick
 LANES = 3
 

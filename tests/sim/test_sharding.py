@@ -18,7 +18,7 @@ import os
 import subprocess
 import sys
 
-from small_study import small_study
+from small_study import SPHERES, small_study
 
 SCRIPT = r'''
 import json, sys
@@ -63,7 +63,8 @@ print(json.dumps({"devices": len(devices), "shards": len(shards), "same": same, 
 '''
 
 STUDY = small_study("sharding", 4, {"family": "flat", "distance": [0.5, 1.0]}, trials=2,
-                    design={"link_length": [0.08, 0.1]}, episode={"duration": 0.3})
+                    design={"link_length": [0.08, 0.1]}, episode={"duration": 0.3},
+                    physics=SPHERES)
 
 
 def test_four_device_sharding_matches_one_device_and_the_engine_stores_it(tmp_path):

@@ -110,13 +110,12 @@ def test_fig9c_steep(mode):
     assert outcome("c_steep", mode)[0] == Outcome.SUCCESS
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "Fig. 9(e) not entered: the wheels are spheres of r = 0.05 m at y = +-0.065 m (230 mm "
-    "overall), and in a 194 mm pipe a sphere's centre must stay within R - r = 47 mm of the "
-    "axis. The paper's discs are 20 mm wide (150 mm overall); as cylinders (native MuJoCo "
-    "only, MJX has no box-cylinder collision) the robot reaches the mouth and its head part "
-    "waits for ever: the head axle's ray sees the pipe's lowest line 111 mm under it (r = "
-    "50 mm on a tread), so wheel a never counts as on its tread (STUCK at 22.9 s)."))
+# Fig. 9(e), the 194 mm pipe 180 mm above the floor. It needs the wheels as the 20 mm discs
+# they are (150 mm overall; as spheres of r at y = +-0.065 m the robot is 230 mm wide) and
+# bottom sensors that read the wall where the wheels meet it (one ray between them read the
+# pipe's lowest line 36 mm deeper, so wheel a never counted as on its tread: STUCK). Sensed,
+# the probe after the one riser rose into the pipe's ceiling at stall (TORQUE_SATURATED);
+# a probe held at stall finds no next stage.
 @pytest.mark.parametrize("mode", ["given", "sensed"])
 def test_fig9e_pipe(mode):
     assert outcome("e_pipe", mode)[0] == Outcome.SUCCESS

@@ -72,11 +72,11 @@ def test_recording_holds_scene_curve_scalars_and_outcome(replayed):
 
     assert len(column("/world/terrain", "Boxes3D:half_sizes")[0]) == 1  # flat: one box
     # The section: a link is a capsule of the body's half height (85 mm section) and spans
-    # the link length; the wheels are spheres of the wheel radius.
+    # the link length; the wheels are discs of the wheel radius, 20 mm wide.
     np.testing.assert_allclose(column("/world/robot/link0/link0", "Capsules3D:radii"), [[0.0425]])
     np.testing.assert_allclose(column("/world/robot/link0/link0", "Capsules3D:lengths"), [[0.0905]])
-    np.testing.assert_allclose(column("/world/robot/wheel0_L/wheel0_L", "Ellipsoids3D:half_sizes"),
-                               [[[0.05] * 3]])
+    np.testing.assert_allclose(column("/world/robot/wheel0_L/wheel0_L", "Cylinders3D:radii"), [[0.05]])
+    np.testing.assert_allclose(column("/world/robot/wheel0_L/wheel0_L", "Cylinders3D:lengths"), [[0.02]])
     head = column("/world/robot/link0", "Transform3D:translation")
     assert len(head) == len(result.trace.t)
     np.testing.assert_allclose(head[-1][0], result.trace.xpos[-1, 0], atol=1e-5)

@@ -94,7 +94,8 @@ def _params_from(design: RobotDesign, terrain: Terrain, cfg: Mapping[str, Any],
         body_below=f(e_body), ground_margin=f(GROUND_MARGIN),
         debounce=jnp.asarray(3, jnp.int32), est_tol=f(0.01),
         est_ticks=jnp.asarray(10, jnp.int32),
-        no_stage_distance=f(4.0 * L), stuck_time=f(30.0), sat_time=f(5.0),
+        no_stage_distance=f(4.0 * L), probe_block_time=f(1.0),
+        stuck_time=f(30.0), sat_time=f(5.0),
         stall_torque=f(design.joint_stall), roll_limit=f(np.sin(np.radians(60.0))),
         t_max=f(np.inf))  # the episode's duration ends it first
 
