@@ -82,7 +82,8 @@ def _add_wheels(spec: mujoco.MjSpec, body: mujoco.MjsBody, design: RobotDesign, 
         wheel.explicitinertial = True
         joint = wheel.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 1, 0])
         dummy = axle == 0
-        geom = wheel.add_geom(name=name, **shape, contype=ROBOT_GROUND, conaffinity=0, condim=3, material=material)
+        geom = wheel.add_geom(name=name, **shape, contype=ROBOT_GROUND, conaffinity=0, condim=3,
+                              material=material)
         geom.rgba = _ACTIVE_RGBA if active else _WHEEL_RGBA
         if dummy:
             # priority: the pair takes this geom's friction, not the larger of the two.
@@ -187,7 +188,7 @@ def _add_axle(spec: mujoco.MjSpec, body: mujoco.MjsBody, design: RobotDesign, ax
     """Wheels of axle k, a site at its centre, and the bottom distance sensor's site.
 
     The sensor looks down the site's +z axis from just below the link capsule, its rays
-    in the wheels' planes (`sensor_lateral`). They are cast against the terrain alone
+    at the wheels' outer faces (`sensor_lateral`). They are cast against the terrain alone
     (sweep/sim/sensing.py): MuJoCo's rangefinder would also see the robot's own geoms.
     """
     _add_wheels(spec, body, design, axle, x, material, wheel_contact)
@@ -197,8 +198,8 @@ def _add_axle(spec: mujoco.MjSpec, body: mujoco.MjsBody, design: RobotDesign, ax
 
 
 def sensor_lateral(design: RobotDesign) -> float:
-    """How far either side of the body's axis the bottom sensor's rays look: in the
-    wheels' planes (sweep.sim.sensing)."""
+    """How far either side of the body's axis the bottom sensor's rays look: at the wheels'
+    outer faces, where a disc meets a wall that curves up to it (sweep.sim.sensing)."""
     return design.width / 2.0
 
 

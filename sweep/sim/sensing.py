@@ -4,7 +4,7 @@ The sensors at the bottom of the body (section IV-A, Fig. 7(c)) read the distanc
 tread; thresholded, it says whether that axle's wheels touch it ("the contact between
 each pair of wheels and the stair tread surface is detected by comparing the distance
 information ... with the threshold value", III-D). A reading is the mean of two parallel
-rays under the axle's two wheels: on ground that is plane across the section (treads,
+rays at the outer faces of the axle's two wheels: on ground that is plane across the section (treads,
 risers, tilted or not) it is the reading of one ray between them; on a wall that curves
 up to the wheels (a pipe, Fig. 9(e)) it is the ground where the wheels meet it, not the
 lowest line between them. The rays are cast against the terrain alone, analytically (slab
@@ -71,8 +71,8 @@ def ray_boxes(origin: Any, direction: Any, boxes: BoxArrays, xp: Any = np) -> An
 def bottom_range(site_pos: Any, site_mat: Any, boxes: BoxArrays, lateral: Any, xp: Any = np) -> Any:
     """Readings of the sensors at `site_pos` (..., k, 3) looking along their site z axis
     (`site_mat` (..., k, 3, 3) or flattened (..., k, 9)): the mean of the rays from
-    `lateral` either side along the site's y axis (the wheels' planes), the one that hit
-    where the other saw nothing."""
+    `lateral` either side along the site's y axis (the wheels' outer faces), the one that
+    hit where the other saw nothing."""
     mat = xp.reshape(site_mat, site_mat.shape[:-1] + (3, 3)) if site_mat.shape[-1] == 9 else site_mat
     side = xp.asarray(lateral)[..., None, None] * mat[..., :, 1]
     a = ray_boxes(site_pos + side, mat[..., :, 2], boxes, xp)
