@@ -3,10 +3,10 @@
 The head link is the root (free joint), each following link its child, so the kinematic
 tree runs head to tail like the follow-the-leader curve. See `design.py` for the body plan.
 
-Collision classes (contype/conaffinity) keep MJX's candidate pairs few: robot geoms never
-collide with each other; wheel spheres and link capsules meet the terrain's ground geoms;
-each link's full-width envelope box meets only side walls, because the sphere wheels stick
-out sideways further (track/2 + r) than the real 20 mm tyres do (track/2 + 10 mm).
+Collision classes (contype/conaffinity) keep the candidate pairs few: robot geoms never
+collide with each other; wheels and link capsules meet the terrain's ground geoms; each
+link's full-width envelope box meets only side walls (the wheels' outer faces are as wide,
+and as spheres, `PhysicsOptions.wheel_contact`, they would stick out track/2 + r).
 """
 from __future__ import annotations
 
