@@ -4,12 +4,12 @@ The sensors at the bottom of the body (section IV-A, Fig. 7(c)) read the distanc
 tread; thresholded, it says whether that axle's wheels touch it ("the contact between
 each pair of wheels and the stair tread surface is detected by comparing the distance
 information ... with the threshold value", III-D). A reading is the mean of two parallel
-rays at the outer faces of the axle's two wheels: on ground that is plane across the section (treads,
-risers, tilted or not) it is the reading of one ray between them; on a wall that curves
-up to the wheels (a pipe, Fig. 9(e)) it is the ground where the wheels meet it, not the
-lowest line between them. The rays are cast against the terrain alone, analytically (slab
-test on oriented boxes), so the same function serves NumPy and JAX and every backend reads
-identical values.
+rays at the outer faces of the axle's two wheels: on ground that is plane across the
+section (treads, risers, tilted or not) it is the reading of one ray between them; on a
+wall that curves up to the wheels (a pipe, Fig. 9(e)) it is the ground where the wheels
+meet it, not the lowest line between them. The rays are cast against the terrain alone,
+analytically (slab test on oriented boxes), so the same function serves NumPy and JAX and
+every backend reads identical values.
 """
 from __future__ import annotations
 
