@@ -143,12 +143,17 @@ class WarpRunner(LaneCount):
             return self.metrics(out)
 
 
+# MJX's JAX collision has no box-cylinder pair, so on MJX the wheels can only be spheres
+MJX_WHEEL_CONTACT = "sphere"
+
+
 def check_backend(physics, backend: str) -> None:
     """Refuse, before any compile, physics that `backend` cannot simulate."""
-    if backend == "mjx" and physics.wheel_contact != "sphere":
+    if backend == "mjx" and physics.wheel_contact != MJX_WHEEL_CONTACT:
         raise ValueError(
             f"[physics] wheel_contact = {physics.wheel_contact!r}: MJX's JAX collision has no "
-            f"box-cylinder pair; run --backend mujoco or warp, or set wheel_contact = \"sphere\"")
+            f"box-cylinder pair; run --backend mujoco or warp, or set "
+            f"wheel_contact = \"{MJX_WHEEL_CONTACT}\"")
 
 
 def machine_backend() -> tuple[str, str]:

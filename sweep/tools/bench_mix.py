@@ -47,7 +47,8 @@ import numpy as np
 
 from sweep.analysis.envelope import load_envelopes, metric_study
 from sweep.run.assemble import build_chunk, on_host
-from sweep.run.runner import ChunkRunner, default_chunk_size, device_name, padded
+from sweep.run.runner import (MJX_WHEEL_CONTACT, ChunkRunner, default_chunk_size, device_name,
+                              padded)
 from sweep.run.storage import Chunk, package_versions, plan_chunks
 from sweep.sim.metrics import Outcome
 from sweep.study.load import Study, episodes
@@ -165,9 +166,9 @@ def compile_clock() -> Iterator[list[tuple[float, float]]]:
 
 
 def mjx_study(study):
-    """`study` with the wheel contact MJX's JAX collision supports (PhysicsOptions)."""
-    return dataclasses.replace(study, physics=dataclasses.replace(study.physics,
-                                                                  wheel_contact="sphere"))
+    """`study` with the wheel contact MJX's JAX collision supports (`MJX_WHEEL_CONTACT`)."""
+    return dataclasses.replace(study, physics=dataclasses.replace(
+        study.physics, wheel_contact=MJX_WHEEL_CONTACT))
 
 
 def run_backend(backend: str, parts: list[Part], chunk_size: int | None = None,

@@ -9,7 +9,8 @@ import json
 import pytest
 
 from sweep.tools import bench
-from sweep.tools.bench_mix import chunked, compare, covered, mix, table
+from sweep.run.runner import check_backend
+from sweep.tools.bench_mix import chunked, compare, covered, mix, mjx_study, table
 
 METRICS = {"max_trench_width", "max_step_without_riser", "max_step_with_riser",
            "min_l_path_width", "propulsion_speed", "max_stair_rise"}
@@ -62,6 +63,15 @@ def test_a_duration_cap_shortens_long_episodes_and_changes_the_key():
     assert [p.study.duration for p in capped] == [25.0, 25.0, 25.0, 25.0, 20.0, 25.0]
     assert [p.key for p in full][4] == [p.key for p in capped][4]  # 20 s: not capped
     assert [p.key for p in full][0] != [p.key for p in capped][0]
+
+
+def test_the_mjx_rows_run_a_study_mjx_accepts_and_change_only_the_wheel_contact():
+    study = mix(6, 0)[0].study
+    with pytest.raises(ValueError, match="wheel_contact"):
+        check_backend(study.physics, "mjx")  # the mix is of the default model: disc wheels
+    on_mjx = mjx_study(study)
+    check_backend(on_mjx.physics, "mjx")
+    assert dataclasses.replace(on_mjx, physics=study.physics) == study
 
 
 def test_chunks_hold_one_metric_each_and_at_most_the_chunk_size():
