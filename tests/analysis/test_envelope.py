@@ -129,6 +129,17 @@ def test_shipped_studies_refine_every_boundary_to_10_mm(path):
         assert all(a > b for a, b in zip((m.step,) + m.levels, m.levels)), m.name
 
 
+@pytest.mark.parametrize("path", SHIPPED_ENVELOPE_FILES[2:])
+def test_design_sweeps_drive_each_metric_as_the_tables_do(path):
+    """A design's envelope at the Table I design must be the table's number: the same
+    controller and operator (the trench one lifts the head, a straight drive does not)."""
+    tables = {m.name: m for f in ("table2", "table3") for m in load_envelopes(f"studies/{f}.toml")[1]}
+    for m in load_envelopes(f"studies/{path}.toml")[1]:
+        want = tables[m.name].tables["controller"]
+        got = m.tables["controller"]
+        assert (got["kind"], got["operator"]) == (want["kind"], want["operator"]), (path, m.name)
+
+
 @pytest.mark.parametrize("path,swept", [
     ("envelope_module_length", {"link_length": (0.06, 0.13)}),  # modules of 0.12-0.26 m
     ("envelope_wheel_radius", {"wheel_radius": (0.03, 0.08)}),
