@@ -91,7 +91,7 @@ def cantilever_torques(design: RobotDesign, k_max: int = 4) -> list[float]:
 
 def test_trench_cantilever_torques_step_by_module_around_the_stall_torque():
     """Why the trench limit comes in steps of L (README, Table II): with Table I's 8.4 N m
-    two free modules are easy, three need 97 % of the stall torque (93 % without the head's
+    two free modules are easy, three need 97 % of the stall torque (90 % without the head's
     payload), four exceed 14 N m."""
     design = RobotDesign()
     t1, t2, t3, t4 = cantilever_torques(design)
