@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
+from sweep.run.runner import MJX_WHEEL_CONTACT
 from toml_text import dumps
 
 
@@ -25,5 +26,5 @@ def small_study(name: str, seed: int, terrain: dict[str, Any], *, trials: int = 
     return dumps(raw)
 
 
-SPHERES = {"wheel_contact": "sphere"}  # the wheel contact MJX's JAX collision supports
+SPHERES = {"wheel_contact": MJX_WHEEL_CONTACT}  # the wheel contact MJX's JAX collision supports
 FRICTION = {"friction_scale": {"distribution": "uniform", "min": 0.8, "max": 1.2}}

@@ -15,14 +15,14 @@ from models.robot.design import RobotDesign
 from models.scene import build_spec
 from models.terrain.families import build_terrain
 from sweep.sim.model_stack import stack_models, unstack
-from sweep.run.runner import build_chunk
+from sweep.run.runner import MJX_WHEEL_CONTACT, build_chunk
 from sweep.run.storage import plan_chunks
 from sweep.study.load import episodes, loads_study
 
 from poison import nan_speed
 from small_study import SPHERES, small_study
 
-MJX_PHYSICS = PhysicsOptions(wheel_contact="sphere")  # MJX's JAX collision has no box-cylinder
+MJX_PHYSICS = PhysicsOptions(wheel_contact=MJX_WHEEL_CONTACT)  # MJX's JAX collision has no box-cylinder
 CROSS = small_study(
     "cross_check", 11, {"family": "step", "riser": True,
                         "height": {"min": 0.02, "max": 0.32, "step": 0.02}},
