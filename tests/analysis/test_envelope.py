@@ -104,8 +104,10 @@ ALL_ENVELOPES = ["max_trench_width", "max_step_without_riser", "max_step_with_ri
                  "min_l_path_width", "propulsion_speed", "max_stair_rise"]
 
 
-SHIPPED_ENVELOPE_FILES = ("table2", "table3", "envelope_module_length", "envelope_wheel_radius",
-                          "envelope_torque", "design_space")
+TABLE_FILES = ("table2", "table3")
+DESIGN_SWEEPS = ("envelope_module_length", "envelope_wheel_radius", "envelope_torque",
+                 "design_space")
+SHIPPED_ENVELOPE_FILES = TABLE_FILES + DESIGN_SWEEPS
 
 
 def test_shipped_envelope_files_validate_and_cover_what_the_tables_need():
@@ -129,11 +131,11 @@ def test_shipped_studies_refine_every_boundary_to_10_mm(path):
         assert all(a > b for a, b in zip((m.step,) + m.levels, m.levels)), m.name
 
 
-@pytest.mark.parametrize("path", SHIPPED_ENVELOPE_FILES[2:])
+@pytest.mark.parametrize("path", DESIGN_SWEEPS)
 def test_design_sweeps_drive_each_metric_as_the_tables_do(path):
     """A design's envelope at the Table I design must be the table's number: the same
     controller and operator (the trench one lifts the head, a straight drive does not)."""
-    tables = {m.name: m for f in ("table2", "table3") for m in load_envelopes(f"studies/{f}.toml")[1]}
+    tables = {m.name: m for f in TABLE_FILES for m in load_envelopes(f"studies/{f}.toml")[1]}
     for m in load_envelopes(f"studies/{path}.toml")[1]:
         want = tables[m.name].tables["controller"]
         got = m.tables["controller"]
