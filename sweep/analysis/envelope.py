@@ -230,7 +230,8 @@ def _contiguous(rates: list[tuple[float, float]], metric: Metric,
 
 
 def boundaries(df: pd.DataFrame, metric: Metric) -> pd.DataFrame:
-    """One row per design: the boundary value, and the success-rate curve behind it."""
+    """One row per design: the boundary value, and the success-rate curve behind it
+    (`rates`, against the swept terrain key named in `parameter`; none for a speed)."""
     keys = _design_keys(df, metric)
     frame = df.assign(_v=_param_values(df, metric) if metric.kind != "speed" else 0.0,
                       _ok=(df["outcome"] == "success").astype(float), _d=0)
@@ -264,7 +265,7 @@ def boundaries(df: pd.DataFrame, metric: Metric) -> pd.DataFrame:
             contiguous = _contiguous(rates, metric, _floor(row.get("floor_l"), metric))
         out.append({**(dict(zip(keys, design)) if keys else {}), "metric": metric.name,
                     "value": value, "contiguous": contiguous, "unit": metric.unit,
-                    "trials": int(row["trials"]), "episodes": int(row["episodes"]),
+                    "parameter": metric.parameter or "", "trials": int(row["trials"]), "episodes": int(row["episodes"]),
                     "rates": json.dumps({f"{v:.4f}": round(r, 3) for v, r in rates})})
     return pd.DataFrame(out)
 

@@ -131,6 +131,28 @@ def through_hardware(part: pd.DataFrame, design_cols: list[str],
     return part[mask], held
 
 
+RATE_CURVES = 8  # a success-rate plot shows at most this many designs' curves
+
+
+def _rate_curves(ax, part: pd.DataFrame, cols: list[str], metric: str) -> None:
+    """Success rate against the swept value, one curve per design, labelled by the design
+    values that vary; of more designs than RATE_CURVES, evenly spaced ones in file order."""
+    pick = np.unique(np.linspace(0, len(part) - 1, min(len(part), RATE_CURVES)).round().astype(int))
+    for _, r in part.iloc[pick].iterrows():
+        rates = json.loads(r["rates"])
+        xs = sorted(float(x) for x in rates)
+        label = ", ".join(f"{c.split('.', 1)[1]} = {r[c]:g}" for c in cols) or "the one design"
+        ax.plot(xs, [rates[f"{x:.4f}"] for x in xs], ".-", alpha=0.7, label=label)
+    parameter = part["parameter"].iloc[0] if "parameter" in part else ""
+    # envelopes.csv files written before the `parameter` column name no terrain key
+    ax.set_xlabel(f"terrain {parameter} [{part['unit'].iloc[0]}]"
+                  if isinstance(parameter, str) and parameter else "swept terrain parameter")
+    ax.set_ylabel("success rate")
+    shown = f" ({len(pick)} of {len(part)} designs)" if len(pick) < len(part) else ""
+    ax.set_title(metric + shown)
+    ax.legend(fontsize=6)
+
+
 def _held_title(held: dict[str, float]) -> str:
     return "others held nearest Table I: " + ", ".join(f"{c.split('.', 1)[1]} = {v:g}" for c, v in held.items())
 
@@ -182,13 +204,7 @@ def plots(env: pd.DataFrame, out_dir: str, eq11: pd.DataFrame | None = None) -> 
             plt.close(fig)
             written.append(path)
         fig, ax = plt.subplots(figsize=(5, 3.5))
-        for _, r in part.head(8).iterrows():
-            rates = json.loads(r["rates"])
-            xs = sorted(float(x) for x in rates)
-            ax.plot(xs, [rates[f"{x:.4f}"] for x in xs], ".-", alpha=0.7)
-        ax.set_xlabel("swept terrain parameter")
-        ax.set_ylabel("success rate")
-        ax.set_title(metric)
+        _rate_curves(ax, part, cols, metric)
         fig.tight_layout()
         path = os.path.join(out_dir, f"{metric}_success_rate.png")
         fig.savefig(path, dpi=110)

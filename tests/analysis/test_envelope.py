@@ -10,7 +10,7 @@ import pandas as pd
 import pytest
 
 from sweep.analysis.envelope import Metric, boundaries, load_envelopes
-from sweep.analysis.report import tables, write_report
+from sweep.analysis.report import RATE_CURVES, _rate_curves, tables, write_report
 from sweep.run.storage import MANIFEST, load_results
 from sweep.study.load import StudyError
 
@@ -40,6 +40,32 @@ def test_boundary_is_the_largest_value_climbed_by_at_least_half_the_trials():
     assert b.loc[0.10, "value"] == pytest.approx(0.6)
     rates = json.loads(b.loc[0.10, "rates"])
     assert rates["0.6000"] == 0.5 and rates["0.7000"] == 0.0
+
+
+def test_success_rate_curves_name_each_design_and_the_swept_key():
+    df = _rows({0.08: {0.3: [1, 1], 0.4: [1, 0]}, 0.10: {0.3: [1, 1], 0.4: [1, 1]}})
+    env = boundaries(df, _metric())
+    assert set(env["parameter"]) == {"height"}
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots()
+    _rate_curves(ax, env, ["design.link_length"], "max_step_with_riser")
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == [
+        "link_length = 0.08", "link_length = 0.1"]
+    assert ax.get_xlabel() == "terrain height [m]" and ax.get_title() == "max_step_with_riser"
+    assert list(ax.get_lines()[0].get_ydata()) == [1.0, 0.5]
+    # many designs: evenly spaced ones, the first and last among them, and the title says so
+    many = pd.concat([env.iloc[[0]].assign(**{"design.link_length": 0.06 + 0.001 * i})
+                      for i in range(3 * RATE_CURVES)], ignore_index=True)
+    ax.clear()
+    _rate_curves(ax, many.drop(columns="parameter"), ["design.link_length"], "m")
+    labels = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert len(labels) == RATE_CURVES and labels[0] == "link_length = 0.06"
+    assert labels[-1] == f"link_length = {0.06 + 0.001 * (3 * RATE_CURVES - 1):g}"
+    assert ax.get_title() == f"m ({RATE_CURVES} of {3 * RATE_CURVES} designs)"
+    assert ax.get_xlabel() == "swept terrain parameter"  # an envelopes.csv from before the column
+    plt.close(fig)
 
 
 def test_contiguous_boundary_stops_at_the_first_failed_value():
