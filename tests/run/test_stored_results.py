@@ -23,10 +23,11 @@ PER_METRIC = 2  # the shortest stored episode of each of this many outcomes
 # A chunk's batch shape changes the float32 rounding of the batched JAX tick, and contact-
 # rich episodes amplify it (docs/modelling.md, "Replay and batch shape"): re-run alone, a
 # stored FTL episode lands within these of its stored metrics (shift episodes: exactly);
-# a peak torque is a one-tick maximum, the noisiest of them. The outcome must be the
-# stored one.
+# a peak torque is a one-tick maximum, the noisiest of them (envelope_wheel_radius, 0.20 m
+# step with a riser, r = 0.08, trial 0: the same success at the same 20.1 s, its wheel
+# peak 1.42 of stall in its chunk of 32 and 0.90 alone). The outcome must be the stored one.
 TOLERANCE = {"t_end": 0.1, "progress": 0.005, "peak_joint_torque_ratio": 0.25,
-             "peak_wheel_torque_ratio": 0.5}
+             "peak_wheel_torque_ratio": 0.6}
 ENERGY_RTOL = 0.15  # energy sums |tau omega| over every tick: the noise of each adds up
 # The tick also rounds differently between machines (likely XLA's code for the CPU's
 # vector width), so results stored on one machine replay on another only to rounding.
@@ -36,6 +37,12 @@ ENERGY_RTOL = 0.15  # energy sums |tau omega| over every tick: the noise of each
 # 1.96 s later at progress 1.98 against 1.91, the same outcome. A failure keeps its
 # outcome, and its end within:
 FAILURE_TOLERANCE = {"t_end": 5.0, "progress": 0.2}
+# Stored failures that, re-run alone, end in another failure: far past a boundary the
+# robot fights the terrain for long enough that the batch shape's rounding changes how
+# it gives up. Each must still fail. Measured: r = 0.03 on a 1.3 m step with a riser
+# (0.65 m is its limit), trial 1: JOINT_LIMIT at 26.7 s in its chunk of 32, STUCK at
+# 36.9 s alone; the other three trials of that step end STUCK at 36.2-36.5 s.
+DIVERGENT_FAILURES = {"c1cbdca476c8-1-21ca7630"}
 
 
 def _metric_folders() -> dict[str, list[Path]]:
@@ -69,6 +76,23 @@ def test_stale_list_names_stored_studies():
     assert STALE["why"].strip()
 
 
+def test_unfinished_list_names_exactly_the_metrics_missing_from_envelopes():
+    """An envelope run stopped part way (results/stale.toml's `unfinished`, resumed by its
+    study's command) is declared: each envelope folder's envelopes.csv holds every metric
+    of its study file but those listed, and a listed one is stored, in part."""
+    from sweep.analysis.envelope import load_envelopes
+
+    missing = set()
+    for csv in sorted(RESULTS.glob("*/envelopes.csv")):
+        study_file = RESULTS.parent / "studies" / f"{csv.parent.name}.toml"
+        if study_file.exists():
+            have = set(pd.read_csv(csv)["metric"])
+            missing |= {f"{csv.parent.name}/{m.name}" for m in load_envelopes(study_file)[1]
+                        if m.name not in have}
+    assert missing == set(STALE.get("unfinished", []))
+    assert missing <= set(FOLDERS), "an unfinished metric has no stored pass"
+
+
 def test_every_study_folder_is_sampled():
     studies = {k.split("/")[0] for k in FOLDERS}
     assert {"table2", "table3", "envelope_module_length", "envelope_wheel_radius",
@@ -89,6 +113,9 @@ def test_stored_episodes_reproduce(metric):
         stored = load_results(folder).set_index("episode_id").loc[episode_id]
         [(_, row)] = execute_local(study, plan_chunks(ep, 1), "mujoco", 0)
         row = row.iloc[0]
+        if episode_id in DIVERGENT_FAILURES:
+            assert row["outcome"] not in ("success", "running"), (folder, episode_id)
+            continue
         assert row["outcome"] == stored["outcome"], (folder, episode_id, row["reason"])
         failed = stored["outcome"] != "success"
         for k, atol in (FAILURE_TOLERANCE if failed else TOLERANCE).items():
