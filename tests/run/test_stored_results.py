@@ -79,7 +79,7 @@ def test_stale_list_names_stored_studies():
 def test_unfinished_list_names_exactly_the_metrics_missing_from_envelopes():
     """An envelope run stopped part way (results/stale.toml's `unfinished`, resumed by its
     study's command) is declared: each envelope folder's envelopes.csv holds every metric
-    of its study file but those listed, and a listed one is stored, in part."""
+    of its study file but those listed (stored in part, or not yet begun)."""
     from sweep.analysis.envelope import load_envelopes
 
     missing = set()
@@ -90,7 +90,6 @@ def test_unfinished_list_names_exactly_the_metrics_missing_from_envelopes():
             missing |= {f"{csv.parent.name}/{m.name}" for m in load_envelopes(study_file)[1]
                         if m.name not in have}
     assert missing == set(STALE.get("unfinished", []))
-    assert missing <= set(FOLDERS), "an unfinished metric has no stored pass"
 
 
 def test_every_study_folder_is_sampled():
