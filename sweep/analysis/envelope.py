@@ -265,7 +265,8 @@ def boundaries(df: pd.DataFrame, metric: Metric) -> pd.DataFrame:
             contiguous = _contiguous(rates, metric, _floor(row.get("floor_l"), metric))
         out.append({**(dict(zip(keys, design)) if keys else {}), "metric": metric.name,
                     "value": value, "contiguous": contiguous, "unit": metric.unit,
-                    "parameter": metric.parameter or "", "trials": int(row["trials"]), "episodes": int(row["episodes"]),
+                    "parameter": metric.parameter or "", "trials": int(row["trials"]),
+                    "episodes": int(row["episodes"]),
                     "rates": json.dumps({f"{v:.4f}": round(r, 3) for v, r in rates})})
     return pd.DataFrame(out)
 

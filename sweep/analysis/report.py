@@ -137,7 +137,8 @@ RATE_CURVES = 8  # a success-rate plot shows at most this many designs' curves
 def _rate_curves(ax, part: pd.DataFrame, cols: list[str], metric: str) -> None:
     """Success rate against the swept value, one curve per design, labelled by the design
     values that vary; of more designs than RATE_CURVES, evenly spaced ones in file order."""
-    pick = np.unique(np.linspace(0, len(part) - 1, min(len(part), RATE_CURVES)).round().astype(int))
+    shown = min(len(part), RATE_CURVES)
+    pick = np.unique(np.linspace(0, len(part) - 1, shown).round().astype(int))
     for _, r in part.iloc[pick].iterrows():
         rates = json.loads(r["rates"])
         xs = sorted(float(x) for x in rates)
@@ -148,8 +149,8 @@ def _rate_curves(ax, part: pd.DataFrame, cols: list[str], metric: str) -> None:
     ax.set_xlabel(f"terrain {parameter} [{part['unit'].iloc[0]}]"
                   if isinstance(parameter, str) and parameter else "swept terrain parameter")
     ax.set_ylabel("success rate")
-    shown = f" ({len(pick)} of {len(part)} designs)" if len(pick) < len(part) else ""
-    ax.set_title(metric + shown)
+    some = f" ({len(pick)} of {len(part)} designs)" if len(pick) < len(part) else ""
+    ax.set_title(metric + some)
     ax.legend(fontsize=6)
 
 
